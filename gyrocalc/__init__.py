@@ -1,0 +1,1 @@
+"""gyrocalc: read-out electronics requirements for wave gyroscopes."""
