@@ -1,0 +1,381 @@
+"""The inversion of the seed's eq. (13): from an angle target to ADC bits and sensitivity.
+
+DESIGN.md section 3. Every voltage here is referred to the ADC input unless its name says
+``input`` (the pick-off side of the front-end gain G). Per channel, the envelope
+estimate carries analog noise n (channel 1; channel 2 has c n, c = channel_noise_ratio)
+with correlation r between the channels, plus the quantisation noise q of its own ADC
+conversion, independent between channels. The covariance is therefore
+
+    S = q^2 I + n^2 R,   R = [[1, r c], [r c, c^2]],
+
+and its largest eigenvalue is q^2 + n^2 lambda_R with lambda_R = lambda_max(R)
+(= 1 + |r| for c = 1). The worst-case linear variance (13) over the angle is
+lambda_max(S) / (G A_min)^2, so the design meets a 1-sigma target sigma* when
+
+    q^2 + n^2 lambda_R <= B^2,   B = sigma* G A_min.
+
+This is DESIGN.md's ``sigma_n^2 + sigma_q^2 <= sigma_tot*^2`` with the one refinement
+that the quantisation noise, being independent per channel, is not multiplied by
+(1 + |r|). For r = 0 and c = 1 the two are identical; for r != 0 DESIGN's form asks for
+up to half a bit more than needed. ``allowed_noise_v`` = B / sqrt(lambda_R) is DESIGN's
+sigma_tot*: the total per-channel noise allowed if all of it had correlation r, and the
+noise-floor limit above which no ADC helps.
+
+The functions are vectorised: every argument broadcasts, so a sweep is one call.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .errormodel import noise_eigen_max, worst_case_angle
+
+__all__ = [
+    "quantisation_noise",
+    "lsb",
+    "budget_arrays",
+    "CASE_KEYS",
+    "Requirements",
+    "Case",
+    "Solution",
+    "solve",
+]
+
+# bits are found by a ceiling of a real number; allow for floating-point round-off so an
+# exactly sufficient resolution is not bumped by one.
+_BITS_EPS = 1e-9
+
+
+def lsb(bits, full_scale_v, enob_loss=0.0):
+    """Step of an N-bit bipolar ADC spanning -FS..+FS: 2 FS / 2^(N - enob_loss). [V]"""
+    bits = np.asarray(bits, dtype=float)
+    return 2.0 * np.asarray(full_scale_v, dtype=float) / np.exp2(bits - enob_loss)
+
+
+def quantisation_noise(bits, full_scale_v, enob_loss=0.0, samples_per_estimate=1):
+    """Quantisation noise of one envelope estimate, LSB / sqrt(12) / sqrt(M). [V rms]
+
+    Valid when the analog noise dithers the quantiser (n >~ LSB/2); below that the error
+    is a deterministic function of the input (see ``gyrocalc simulate``).
+    """
+    return lsb(bits, full_scale_v, enob_loss) / np.sqrt(12.0 * np.asarray(samples_per_estimate, dtype=float))
+
+
+def _db(x):
+    with np.errstate(divide="ignore"):
+        return 20.0 * np.log10(x)
+
+
+def budget_arrays(*, sigma_target_rad, amplitude_min_v, noise_floor_db, reference_v,
+                  correlation, channel_noise_ratio=1.0, full_scale_v, enob_loss=0.0,
+                  samples_per_estimate=1, gain=1.0, bandwidth_hz=np.nan, level_k=1.0,
+                  reference_scales_with_amplitude=False):
+    """Solve the budget for arrays of design points (all arguments broadcast).
+
+    Parameters
+    ----------
+    sigma_target_rad : array_like
+        Allowed 1-sigma electrical-angle error sigma*. [rad]
+    amplitude_min_v : array_like
+        Smallest envelope amplitude at the input stage, A_min. [V]
+    noise_floor_db : array_like
+        Analog noise of channel 1's envelope estimate against ``reference_v``. [dB]
+    reference_v : array_like
+        The voltage 0 dB means, at the ADC input. [V]
+    correlation : array_like
+        Correlation r of the two channels' analog noise. [-]
+    channel_noise_ratio : array_like
+        c = s2 / s1 of the analog noise. [-]
+    full_scale_v : array_like
+        ADC peak input FS (bipolar). [V]
+    enob_loss : array_like
+        Bits lost to non-idealities. [bit]
+    samples_per_estimate : array_like
+        Samples M averaged per envelope estimate. [-]
+    gain : array_like
+        Front-end gain G from pick-off to ADC input. [V/V]
+    bandwidth_hz : array_like
+        Noise bandwidth for the sensitivity density; NaN for none. [Hz]
+    level_k : array_like
+        Coverage factor of the target, to state the achieved error at the same level. [-]
+    reference_scales_with_amplitude : bool
+        True when the noise reference is the minimum amplitude (then no amplitude makes
+        an infeasible case feasible).
+
+    Returns
+    -------
+    dict of ndarray
+        The :data:`CASE_KEYS` columns plus ``allowed_noise_v``, ``noise_floor_limit_db``
+        and ``adc_bits_noiseless_front_end``; ``adc_bits`` and the quantities that
+        depend on it are NaN where infeasible.
+    """
+    sig = np.asarray(sigma_target_rad, dtype=float)
+    g = np.asarray(gain, dtype=float)
+    a_adc = g * np.asarray(amplitude_min_v, dtype=float)
+    c = np.asarray(channel_noise_ratio, dtype=float)
+    r = np.asarray(correlation, dtype=float)
+    fs = np.asarray(full_scale_v, dtype=float)
+    loss = np.asarray(enob_loss, dtype=float)
+    m = np.asarray(samples_per_estimate, dtype=float)
+    nf = np.asarray(noise_floor_db, dtype=float)
+    ref = np.asarray(reference_v, dtype=float)
+
+    lam_r = noise_eigen_max(1.0, c, r)              # lambda_max(R), R = [[1, rc], [rc, c^2]]
+    budget = sig * a_adc                            # B: allowed sqrt(lambda_max(S)) [V]
+    allowed = budget / np.sqrt(lam_r)               # DESIGN's sigma_tot*
+    limit_db = _db(allowed / ref)
+    noise = ref * 10.0 ** (nf / 20.0)               # analog noise n at the ADC [V]
+    q_room2 = budget * budget - noise * noise * lam_r   # room left for q^2
+    feasible = q_room2 > 0.0
+
+    # smallest integer N with q(N) <= q_max; q(N) = 2 FS 2^-(N - loss) / sqrt(12 M)
+    def bits_for(q_max):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = loss + np.log2(2.0 * fs / (q_max * np.sqrt(12.0 * m)))
+        n_min = np.floor(loss) + 1.0
+        return np.maximum(np.ceil(x - _BITS_EPS), n_min)
+
+    with np.errstate(invalid="ignore"):
+        q_max = np.sqrt(np.where(feasible, q_room2, np.nan))
+    bits = bits_for(q_max)
+    bits_noiseless = bits_for(budget)
+    q = quantisation_noise(bits, fs, loss, m)
+    with np.errstate(invalid="ignore"):
+        n_max = np.sqrt((budget * budget - q * q) / lam_r)      # largest analog noise with N bits
+        achieved = np.sqrt(q * q + noise * noise * lam_r) / a_adc
+    required_db = np.where(feasible, _db(n_max / ref), limit_db)
+    sens = n_max / g
+    floor_sigma = noise * np.sqrt(lam_r) / a_adc
+    a_needed = np.where(reference_scales_with_amplitude, np.nan,
+                        noise * np.sqrt(lam_r) / (sig * g))
+    step = lsb(bits, fs, loss)
+    return {
+        "noise_floor_db": nf,
+        "noise_v": noise,
+        "feasible": feasible,
+        "adc_bits": bits,
+        "ideal_snr_db": 6.02 * bits + 1.76,
+        "lsb_v": step,
+        "quantisation_noise_v": q,
+        "sensitivity_v": sens,
+        "sensitivity_v_per_sqrt_hz": sens / np.sqrt(np.asarray(bandwidth_hz, dtype=float)),
+        "noise_floor_required_db": required_db,
+        "margin_db": required_db - nf,
+        "achieved_sigma_rad": achieved,
+        "achieved_angle_error_rad": np.asarray(level_k, dtype=float) * achieved,
+        "floor_sigma_rad": floor_sigma,
+        "amplitude_min_required_v": a_needed,
+        # the quantiser sees the per-sample noise n sqrt(M) (n is the noise of the
+        # M-sample estimate); the LSB/sqrt(12) model needs it to be >= LSB/2
+        "dithered": np.where(feasible, noise * np.sqrt(m) >= 0.5 * step, False),
+        "allowed_noise_v": allowed,
+        "noise_floor_limit_db": limit_db,
+        "adc_bits_noiseless_front_end": bits_noiseless,
+    }
+
+
+#: The per-case output keys, in output order (JSON, CSV columns, sweep rows).
+CASE_KEYS = (
+    "noise_floor_db",
+    "feasible",
+    "adc_bits",
+    "ideal_snr_db",
+    "lsb_v",
+    "quantisation_noise_v",
+    "sensitivity_v",
+    "sensitivity_v_per_sqrt_hz",
+    "noise_floor_required_db",
+    "margin_db",
+    "achieved_sigma_rad",
+    "achieved_angle_error_rad",
+    "floor_sigma_rad",
+    "amplitude_min_required_v",
+    "dithered",
+)
+
+# keys that are meaningless where the case is infeasible
+_NEEDS_BITS = {"adc_bits", "ideal_snr_db", "lsb_v", "quantisation_noise_v", "sensitivity_v",
+               "sensitivity_v_per_sqrt_hz", "achieved_sigma_rad", "achieved_angle_error_rad"}
+
+
+def _scalar(key, value, feasible):
+    v = value.item() if isinstance(value, np.ndarray) else value
+    if key in ("feasible", "dithered"):
+        return bool(v)
+    if (key in _NEEDS_BITS and not feasible) or (isinstance(v, float) and not math.isfinite(v)):
+        return None
+    if key == "adc_bits":
+        return int(v)
+    return float(v)
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """What the target demands, independent of the noise floor.
+
+    Attributes
+    ----------
+    target_angle_error_rad : float
+        The target as given (rotation or electrical angle), at ``level``. [rad]
+    target_level : str
+        ``"1 sigma"``, ``"3 sigma"`` or the coverage probability.
+    level_k : float
+        Coverage factor k. [-]
+    target_electrical_rad : float
+        Allowed electrical-angle error at the level, alpha* = n K psi* for rotation. [rad]
+    target_sigma_rad : float
+        Allowed 1-sigma electrical-angle error, alpha*/k. [rad]
+    worst_case_amplitude_v : float
+        A_min at the input stage. [V]
+    worst_case_angle_rad : float
+        Electrical angle in [0, pi) where (13) is largest. [rad]
+    full_scale_v : float
+        ADC full scale. [V]
+    noise_reference : str
+        What the noise floors are relative to: full_scale, max_amplitude, min_amplitude, 1 V.
+    reference_v : float
+        What 0 dB of noise floor means, at the ADC input. [V]
+    allowed_noise_v : float
+        Allowed total noise per channel at the ADC input, sigma_tot*. [V rms]
+    noise_floor_limit_db : float
+        Noise floor above which no ADC resolution meets the target. [dB]
+    adc_bits_noiseless_front_end : int
+        Bits needed if the front end added no noise. [bit]
+    """
+
+    target_angle_error_rad: float
+    target_level: str
+    level_k: float
+    target_electrical_rad: float
+    target_sigma_rad: float
+    worst_case_amplitude_v: float
+    worst_case_angle_rad: float
+    full_scale_v: float
+    noise_reference: str
+    reference_v: float
+    allowed_noise_v: float
+    noise_floor_limit_db: float
+    adc_bits_noiseless_front_end: int
+
+
+@dataclass(frozen=True)
+class Case:
+    """The design for one noise floor. Attributes are :data:`CASE_KEYS` (SI, dB, rad).
+
+    ``adc_bits`` and the quantities that depend on it are None when not feasible;
+    ``noise_floor_required_db`` is then the noise-floor limit and ``margin_db`` how far
+    the given floor is above it, and ``amplitude_min_required_v`` the smallest amplitude
+    that an ideal ADC would make work.
+    """
+
+    noise_floor_db: float
+    feasible: bool
+    adc_bits: int | None
+    ideal_snr_db: float | None
+    lsb_v: float | None
+    quantisation_noise_v: float | None
+    sensitivity_v: float | None
+    sensitivity_v_per_sqrt_hz: float | None
+    noise_floor_required_db: float
+    margin_db: float
+    achieved_sigma_rad: float | None
+    achieved_angle_error_rad: float | None
+    floor_sigma_rad: float
+    amplitude_min_required_v: float | None
+    dithered: bool
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Result of :func:`solve`: the requirements, one case per noise floor, warnings."""
+
+    requirements: Requirements
+    cases: tuple[Case, ...]
+    warnings: tuple[str, ...] = ()
+    source: str = ""
+
+    def as_dict(self) -> dict:
+        """JSON-ready mapping with stable key order."""
+        return {
+            "source": self.source,
+            "requirements": {f.name: getattr(self.requirements, f.name) for f in fields(Requirements)},
+            "cases": [{k: getattr(c, k) for k in CASE_KEYS} for c in self.cases],
+            "warnings": list(self.warnings),
+        }
+
+
+def spec_arrays(spec, noise_floor_db=None) -> dict:
+    """The keyword arguments of :func:`budget_arrays` for a spec (noise floors as an array)."""
+    nf = np.asarray(spec.noise_floor if noise_floor_db is None else noise_floor_db, dtype=float)
+    bw = spec.front_end.bandwidth
+    return dict(
+        sigma_target_rad=spec.target_sigma_rad,
+        amplitude_min_v=spec.amplitude.min,
+        noise_floor_db=nf,
+        reference_v=spec.reference_v,
+        correlation=spec.correlation,
+        channel_noise_ratio=spec.channel_noise_ratio,
+        full_scale_v=spec.full_scale_v,
+        enob_loss=spec.adc.enob_loss,
+        samples_per_estimate=spec.adc.samples_per_estimate,
+        gain=spec.front_end.gain,
+        bandwidth_hz=np.nan if bw is None else bw,
+        level_k=spec.target.level.k,
+        reference_scales_with_amplitude=spec.noise_reference == "min_amplitude",
+    )
+
+
+def solve(spec, *, source: str = "") -> Solution:
+    """Invert the worst-case linear error (13) for every noise floor of a spec.
+
+    Parameters
+    ----------
+    spec : gyrocalc.spec.Spec
+        A validated spec.
+    source : str
+        Where the spec came from, echoed in the result.
+
+    Returns
+    -------
+    Solution
+    """
+    out = budget_arrays(**spec_arrays(spec))
+    cases = []
+    for i in range(out["noise_floor_db"].size):
+        feasible = bool(out["feasible"].flat[i])
+        cases.append(Case(**{k: _scalar(k, np.broadcast_to(out[k], out["noise_floor_db"].shape).flat[i],
+                                        feasible) for k in CASE_KEYS}))
+    first = {k: np.ravel(out[k])[0] for k in ("allowed_noise_v", "noise_floor_limit_db",
+                                              "adc_bits_noiseless_front_end")}
+    s1 = 1.0
+    req = Requirements(
+        target_angle_error_rad=spec.target.angle_error,
+        target_level=spec.target.level.text,
+        level_k=spec.target.level.k,
+        target_electrical_rad=spec.target_electrical_rad,
+        target_sigma_rad=spec.target_sigma_rad,
+        worst_case_amplitude_v=spec.amplitude.min,
+        worst_case_angle_rad=float(worst_case_angle(s1, spec.channel_noise_ratio * s1, spec.correlation)),
+        full_scale_v=spec.full_scale_v,
+        noise_reference=spec.noise_reference,
+        reference_v=spec.reference_v,
+        allowed_noise_v=float(first["allowed_noise_v"]),
+        noise_floor_limit_db=float(first["noise_floor_limit_db"]),
+        adc_bits_noiseless_front_end=int(first["adc_bits_noiseless_front_end"]),
+    )
+    warnings = []
+    for c in cases:
+        if c.feasible and not c.dithered:
+            warnings.append(
+                f"noise floor {c.noise_floor_db:g} dB: the analog noise per sample is below LSB/2 of the "
+                f"{c.adc_bits}-bit ADC, so it does not dither the quantiser and the LSB/sqrt(12) "
+                "model does not hold; the error becomes a deterministic function of angle "
+                "(check with `gyrocalc simulate`)")
+    if spec.front_end.gain * spec.amplitude.max > spec.full_scale_v:
+        warnings.append(
+            f"the largest amplitude at the ADC ({spec.front_end.gain * spec.amplitude.max:g} V) exceeds "
+            f"the full scale ({spec.full_scale_v:g} V): the ADC clips")
+    return Solution(req, tuple(cases), tuple(warnings), source)

@@ -1,0 +1,58 @@
+"""Exception types. Every error a user can cause is a :class:`GyrocalcError`."""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+__all__ = ["ExitStatus", "GyrocalcError", "UnitError", "SpecError"]
+
+
+class ExitStatus(IntEnum):
+    """Process exit codes (DESIGN.md section 4)."""
+
+    OK = 0
+    CHECK_FAILED = 1
+    BAD_INPUT = 2
+    INTERRUPTED = 130
+
+
+class GyrocalcError(Exception):
+    """Base class of the errors gyrocalc raises on bad input."""
+
+
+class UnitError(GyrocalcError, ValueError):
+    """A quantity that cannot be parsed: malformed, unknown unit, wrong kind, not finite."""
+
+
+class SpecError(GyrocalcError, ValueError):
+    """A spec that does not validate, located in its file.
+
+    Parameters
+    ----------
+    message : str
+        What was wrong and what was expected, including the offending value.
+    file : str, optional
+        The spec file (or ``--set``/``--flag`` for command-line values).
+    line : int, optional
+        1-based line in ``file``.
+    key : str, optional
+        Dotted key path, e.g. ``amplitude.min``.
+    value : object, optional
+        The offending value, as written.
+    """
+
+    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
+                 key: str | None = None, value: object = None):
+        self.message = message
+        self.file = file
+        self.line = line
+        self.key = key
+        self.value = value
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = ""
+        if self.file:
+            where = self.file + (f":{self.line}" if self.line else "") + ": "
+        key = f"{self.key}: " if self.key else ""
+        return f"{where}{key}{self.message}"

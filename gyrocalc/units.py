@@ -1,0 +1,252 @@
+"""Strict parsing of quantities with units.
+
+Every quantity in a spec file or on the command line is a string with a unit
+(``"0.01 deg"``, ``"200 mV"``, ``"-100 dB"``, ``"5 nV/sqrt(Hz)"``) or a bare number,
+which means the SI unit of its kind (rad, V, Hz, V/sqrt(Hz); dB for levels).
+Parsing returns floats in SI units. An unknown unit, a unit of the wrong kind, a
+non-finite value or a malformed string raises :class:`UnitError`, whose message lists
+the units that are accepted.
+
+This module is pure: no printing, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from statistics import NormalDist
+
+from .errors import UnitError
+
+__all__ = [
+    "ANGLE",
+    "VOLTAGE",
+    "FREQUENCY",
+    "DENSITY",
+    "LEVEL",
+    "KINDS",
+    "Level",
+    "parse_quantity",
+    "parse_level",
+    "parse_amplitude_range",
+    "format_quantity",
+]
+
+_MICRO = ("u", "µ", "μ")
+
+
+def _with_micro(table: dict[str, float], base: str, factor: float) -> None:
+    for m in _MICRO:
+        table[m + base] = factor
+
+
+ANGLE: dict[str, float] = {
+    "rad": 1.0,
+    "mrad": 1e-3,
+    "deg": math.pi / 180.0,
+    "°": math.pi / 180.0,
+    "arcmin": math.pi / 180.0 / 60.0,
+    "arcsec": math.pi / 180.0 / 3600.0,
+}
+_with_micro(ANGLE, "rad", 1e-6)
+
+VOLTAGE: dict[str, float] = {"V": 1.0, "mV": 1e-3, "nV": 1e-9, "kV": 1e3}
+_with_micro(VOLTAGE, "V", 1e-6)
+
+FREQUENCY: dict[str, float] = {"Hz": 1.0, "kHz": 1e3, "MHz": 1e6, "mHz": 1e-3}
+
+DENSITY: dict[str, float] = {}
+for _v, _f in VOLTAGE.items():
+    for _root in ("/sqrt(Hz)", "/rtHz", "/√Hz"):
+        DENSITY[_v + _root] = _f
+
+LEVEL: dict[str, float] = {"dB": 1.0, "dBFS": 1.0}
+
+#: kind name -> (unit table, SI unit name, example)
+KINDS: dict[str, tuple[dict[str, float], str, str]] = {
+    "angle": (ANGLE, "rad", "0.01 deg"),
+    "voltage": (VOLTAGE, "V", "200 mV"),
+    "frequency": (FREQUENCY, "Hz", "100 Hz"),
+    "density": (DENSITY, "V/sqrt(Hz)", "5 nV/sqrt(Hz)"),
+    "level": (LEVEL, "dB", "-100 dB"),
+}
+
+# The short list shown in error messages (aliases such as µ or rtHz are accepted too).
+_SHOWN = {
+    "angle": "rad, mrad, urad, deg, arcmin, arcsec",
+    "voltage": "V, mV, uV, nV",
+    "frequency": "Hz, kHz, MHz",
+    "density": "V/sqrt(Hz), mV/sqrt(Hz), uV/sqrt(Hz), nV/sqrt(Hz)",
+    "level": "dB",
+}
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_QUANTITY = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
+
+
+def _describe(value: object) -> str:
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def expected_text(kind: str) -> str:
+    """The "expected ..." part of an error message for a quantity of ``kind``."""
+    _, _, example = KINDS[kind]
+    return f"expected a {kind} such as '{example}' (units: {_SHOWN[kind]})"
+
+
+def _unit_kind(unit: str) -> str | None:
+    for name, (table, _, _) in KINDS.items():
+        if unit in table:
+            return name
+    return None
+
+
+def parse_quantity(value: object, kind: str) -> float:
+    """Parse a quantity of ``kind`` into its SI value.
+
+    Parameters
+    ----------
+    value : str or float or int
+        ``"200 mV"``, ``"-100 dB"``, ``"36 arcsec"``, or a bare number in the SI unit
+        of ``kind`` (rad, V, Hz, V/sqrt(Hz), dB).
+    kind : {'angle', 'voltage', 'frequency', 'density', 'level'}
+
+    Returns
+    -------
+    float
+        The value in SI units. [rad], [V], [Hz], [V/sqrt(Hz)] or [dB]
+
+    Raises
+    ------
+    UnitError
+        On a malformed string, an unknown unit, a unit of another kind, a boolean or
+        a NaN or infinite value.
+    """
+    table, _, _ = KINDS[kind]
+    if isinstance(value, bool) or value is None:
+        raise UnitError(f"{expected_text(kind)}, got {_describe(value)}")
+    if isinstance(value, (int, float)):
+        number, factor = float(value), 1.0
+    elif isinstance(value, str):
+        text = value.strip()
+        if text.lower() in {"nan", "inf", "+inf", "-inf", "infinity", "-infinity"}:
+            raise UnitError(f"must be finite, got {_describe(value)}")
+        m = _QUANTITY.match(text)
+        if not m:
+            raise UnitError(f"{expected_text(kind)}, got {_describe(value)}")
+        number = float(m.group(1))
+        unit = m.group(2)
+        if unit == "":
+            factor = 1.0
+        elif unit in table:
+            factor = table[unit]
+        else:
+            other = _unit_kind(unit)
+            if other is not None:
+                raise UnitError(
+                    f"{unit!r} is a unit of {other}, {expected_text(kind)}, got {_describe(value)}"
+                )
+            raise UnitError(f"unknown unit {unit!r}, {expected_text(kind)}, got {_describe(value)}")
+    else:
+        raise UnitError(f"{expected_text(kind)}, got {type(value).__name__} {_describe(value)}")
+    if not math.isfinite(number):
+        raise UnitError(f"must be finite, got {_describe(value)}")
+    return number * factor
+
+
+@dataclass(frozen=True)
+class Level:
+    """The statistical level at which an angle-error target is stated.
+
+    Attributes
+    ----------
+    k : float
+        Coverage factor: the target is ``k`` standard deviations. [-]
+    coverage : float or None
+        Two-sided coverage probability when the level was given as one, else None. [-]
+    text : str
+        The level as written, normalised (``"1 sigma"``, ``"0.9973"``).
+    """
+
+    k: float
+    coverage: float | None
+    text: str
+
+
+_SIGMA = re.compile(rf"^\s*({_NUMBER})\s*(?:sigma|σ|s)\s*$", re.IGNORECASE)
+
+
+def parse_level(value: object) -> Level:
+    """Parse a target level: ``"1 sigma"``, ``"3 sigma"`` or a coverage probability.
+
+    A coverage probability p in (0, 1) is converted to a coverage factor with the
+    normal quantile, k = Phi^-1((1 + p) / 2) (two-sided), so 0.9973 gives k = 3.0.
+
+    Parameters
+    ----------
+    value : str or float
+        ``"k sigma"`` with k > 0, or a probability in (0, 1).
+
+    Returns
+    -------
+    Level
+    """
+    if isinstance(value, bool) or value is None:
+        raise UnitError(f"expected 'k sigma' (e.g. '3 sigma') or a coverage probability in (0, 1), got {value}")
+    if isinstance(value, str):
+        m = _SIGMA.match(value)
+        if m:
+            k = float(m.group(1))
+            if not (math.isfinite(k) and k > 0):
+                raise UnitError(f"the number of sigmas must be positive, got {value!r}")
+            return Level(k=k, coverage=None, text=f"{k:g} sigma")
+        try:
+            p = float(value)
+        except ValueError:
+            raise UnitError(
+                f"expected 'k sigma' (e.g. '3 sigma') or a coverage probability in (0, 1), got {value!r}"
+            ) from None
+    elif isinstance(value, (int, float)):
+        p = float(value)
+    else:
+        raise UnitError(f"expected 'k sigma' or a coverage probability in (0, 1), got {value!r}")
+    if not (math.isfinite(p) and 0.0 < p < 1.0):
+        raise UnitError(f"a coverage probability must be in (0, 1), got {value!r}")
+    k = NormalDist().inv_cdf(0.5 + 0.5 * p)
+    return Level(k=k, coverage=p, text=f"{p:g}")
+
+
+def parse_amplitude_range(text: str) -> tuple[float, float]:
+    """Parse ``"50 mV..2 V"`` into (min, max) in volts. [V]"""
+    if not isinstance(text, str) or ".." not in text:
+        raise UnitError(f"expected a range such as '50 mV..2 V', got {text!r}")
+    lo, hi = text.split("..", 1)
+    return parse_quantity(lo, "voltage"), parse_quantity(hi, "voltage")
+
+
+_PREFIXES = [(1e3, "k"), (1.0, ""), (1e-3, "m"), (1e-6, "µ"), (1e-9, "n"), (1e-12, "p")]
+
+
+def format_quantity(x: float, unit: str, digits: int = 4) -> str:
+    """Format an SI value with an engineering prefix: ``format_quantity(2e-4, 'V') -> '200 µV'``."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    if x == 0:
+        return f"0 {unit}"
+    ax = abs(x)
+    for scale, prefix in _PREFIXES:
+        if ax >= scale * 0.9995:
+            return f"{x / scale:.{digits}g} {prefix}{unit}"
+    scale, prefix = _PREFIXES[-1]
+    return f"{x / scale:.{digits}g} {prefix}{unit}"
+
+
+def format_angle(x: float, digits: int = 4) -> str:
+    """Format an angle [rad] in the most readable of deg, arcsec and µrad."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    deg = math.degrees(x)
+    if abs(deg) >= 0.1:
+        return f"{deg:.{digits}g} deg"
+    return f"{deg * 3600:.{digits}g} arcsec"
