@@ -90,15 +90,14 @@ def _wrap_small_inplace(d, mask):
     np.add(d, _TWO_PI, out=d, where=mask)
 
 
-if hasattr(np, "vecdot"):  # numpy >= 2.0
+def _rowdot(a, b):
+    """Sum of products along the last axis.
 
-    def _rowdot(a, b):
-        return np.vecdot(a, b)
-
-else:  # pragma: no cover - numpy 1.x fallback
-
-    def _rowdot(a, b):
-        return np.einsum("...i,...i->...", a, b)
+    ``np.einsum`` uses numpy's own SIMD loops; ``np.vecdot``/``np.dot`` call
+    the (possibly multi-threaded) BLAS ``ddot``, whose speed collapses when
+    the cores are shared with other work.
+    """
+    return np.einsum("...i,...i->...", a, b)
 
 
 def _moments_lastaxis(e, work):
@@ -181,7 +180,7 @@ def _check_int(name, value, minimum):
 
 
 def _readonly(a):
-    a = np.ascontiguousarray(a)
+    a = np.array(a, copy=True)
     a.setflags(write=False)
     return a
 
@@ -253,23 +252,23 @@ class _Sampler:
         self.rng.standard_normal(out=z1)
         self.rng.standard_normal(out=z2)
         col = (slice(None), None)
-        # y2 = U2 + s2 (r z1 + sqrt(1 - r^2) z2), using only the two buffers:
-        z2 *= (self.c22[rows] / 1.0)[col] if False else self.c22[rows][col]
-        # s2 r z1 is added through the mask-free trick: scale z1 to s2 r z1,
-        # add it, then rescale z1 to s1 z1 (skipped when s2 r == 0).
-        c21 = self.c21[rows]
         c11 = self.c11[rows]
-        if np.any(c21 != 0.0):
-            ok = c21 != 0.0
-            if np.all(ok):
-                z1 *= c21[col]
-                z2 += z1
-                z1 *= (c11 / c21)[col]
-            else:
-                z2 += z1 * c21[col]
-                z1 *= c11[col]
-        else:
-            z1 *= c11[col]
+        c21 = self.c21[rows]
+        c22 = self.c22[rows]
+        # y2 = U2 + s2 r z1 + s2 sqrt(1 - r^2) z2 without a third buffer:
+        # z2 <- ((c22 / c21) z2 + z1) c21 (rows with r == 0 need no z1 term).
+        # |c21| below 1e-30 c22 is below rounding of the sum: treat as zero.
+        nz = np.abs(c21) > 1e-30 * c22
+        if np.all(nz):
+            z2 *= (c22 / c21)[col]
+            z2 += z1
+            z2 *= c21[col]
+        elif not np.any(nz):
+            z2 *= c22[col]
+        else:  # mixed r == 0 / r != 0 rows: rare, allow one temporary
+            z2 *= c22[col]
+            z2 += z1 * c21[col]
+        z1 *= c11[col]  # n1 = s1 z1
         z2 += self.u2[rows][col]
         z1 += self.u1[rows][col]
         # alpha_hat = atan2(U1_noisy, U2_noisy), error = wrap(alpha_hat - a0)
@@ -497,8 +496,7 @@ def monte_carlo(
         used = np.full(npts, trials, dtype=np.int64)
     elif npts:
         kmax = max(1, chunk // h)
-        cap = min(chunk, max(npts * h * min(2, nb_max), h))
-        sampler = _Sampler(rng, fu1, fu2, fs1, fs2, fr, min(chunk, max(cap, min(chunk, h))))
+        sampler = _Sampler(rng, fu1, fu2, fs1, fs2, fr, min(chunk, npts * h * nb_max))
         nbat = np.zeros(npts, dtype=np.int64)
         # Welford accumulators of the batch means y_j and batch stds u_j
         by_mean = np.zeros(npts)
@@ -528,9 +526,6 @@ def monte_carlo(
             kp = np.minimum(kp, nb_max - nb_a)
             k = int(min(kp.max(), kmax))
             g = max(1, chunk // (k * h))
-            need_cap = min(len(act), g) * k * h
-            if h <= chunk and sampler.z1.size < need_cap:
-                sampler = _Sampler(rng, fu1, fu2, fs1, fs2, fr, min(chunk, need_cap))
             for p0 in range(0, len(act), g):
                 rows = act[p0:p0 + g]
                 bn, bmean, bm2, bm3, bm4 = sampler.block_moments(rows, k, h, chunk)
@@ -578,4 +573,263 @@ def monte_carlo(
         rms_se_rad=out[5],
         trials=_readonly(used.astype(np.int64).reshape(shape)),
         converged=_readonly(conv.reshape(shape)),
+    )
+
+
+# --------------------------------------------------------------------------
+# Part 2: time-domain read-out simulation
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SimulationResult:
+    """Result of :func:`simulate_readout` (arrays are read-only).
+
+    Attributes
+    ----------
+    amplitude_v : numpy.ndarray
+        ``(n_amp,)`` envelope amplitudes ``A`` simulated, at the ADC input [V].
+    angle_rad : numpy.ndarray
+        ``(n_ang,)`` true electrical angles [rad].
+    mean_rad, std_rad, rms_rad : numpy.ndarray
+        ``(n_amp, n_ang)`` mean, standard deviation (``ddof=1``) and rms of
+        the wrapped angle error over the trials [rad].
+    worst_rms_rad : float
+        Maximum of ``rms_rad`` over the grid [rad].
+    rms_over_angles_rad : numpy.ndarray
+        ``(n_amp,)`` ``sqrt(mean over angles of rms_rad**2)`` [rad].
+    clipped_fraction : float
+        Fraction of all ADC samples (both channels) for which the quantiser
+        saturated [1].
+    trials : int
+        Independent estimates per grid point.
+    """
+
+    amplitude_v: np.ndarray
+    angle_rad: np.ndarray
+    mean_rad: np.ndarray
+    std_rad: np.ndarray
+    rms_rad: np.ndarray
+    worst_rms_rad: float
+    rms_over_angles_rad: np.ndarray
+    clipped_fraction: float
+    trials: int
+
+
+def simulate_readout(
+    amplitude_v,
+    angles_rad,
+    *,
+    noise_v,
+    correlation,
+    channel_noise_ratio=1.0,
+    adc_bits,
+    full_scale_v,
+    samples_per_estimate=1,
+    trials=1000,
+    seed=0,
+    carrier_phase_rad=0.0,
+    progress: Callable[[int, int], object] | None = None,
+    chunk=2**20,
+) -> SimulationResult:
+    """Sample-by-sample simulation of the two-channel ADC read-out.
+
+    Parameters
+    ----------
+    amplitude_v : float or array_like
+        Envelope amplitude(s) ``A`` at the ADC input [V], 1-D.
+    angles_rad : float or array_like
+        True electrical angle(s) ``alpha`` [rad], 1-D.
+    noise_v : float
+        Analog noise standard deviation on the channel-1 envelope *estimate*
+        (after averaging ``M`` samples), the tool's noise floor [V].
+    correlation : float
+        Correlation ``r`` between the analog noises of the two channels at
+        the same sample instant, ``|r| < 1`` [1].
+    channel_noise_ratio : float, optional
+        Channel-2 / channel-1 analog noise ratio ``c`` [1].
+    adc_bits : int
+        ADC resolution ``N`` [bit].
+    full_scale_v : float
+        Bipolar full scale ``FS``; the ADC spans ``-FS .. +FS`` [V].
+    samples_per_estimate : int, optional
+        Number ``M`` of ADC samples per channel averaged into one estimate.
+    trials : int, optional
+        Independent estimates per (amplitude, angle) grid point (``>= 2``).
+    seed : int, optional
+        Seed for ``numpy.random.default_rng``.
+    carrier_phase_rad : float, optional
+        Deterministic offset [rad] of the sampling instants from the carrier
+        crests.  It scales both signal samples by ``cos(carrier_phase_rad)``
+        (equal on both channels, so it only lowers the SNR); 0 is the
+        modelled crest sampling.
+    progress : callable, optional
+        ``progress(done, total)`` called after every chunk with the number
+        of estimates completed and the total ``n_amp * n_ang * trials``.
+    chunk : int, optional
+        Maximum number of samples per channel processed at once (memory
+        bound: about ``25 * chunk`` bytes).
+
+    Returns
+    -------
+    SimulationResult
+        Error statistics over the grid [rad] and the clipped fraction.
+
+    Notes
+    -----
+    **Sampling scheme.**  Each channel carries ``x_i(t) = U_i sin(w t)`` with
+    signed envelopes ``U1 = A sin(alpha)``, ``U2 = A cos(alpha)``.  The ADC
+    samples synchronously at the carrier crests, two samples per carrier
+    period at phases ``pi/2`` and ``3 pi/2``, i.e. the signal samples are
+    ``U_i c_k`` with ``c_k = +1, -1, +1, ...``.  Coherent demodulation with
+    the reference ``c_k`` is then exact,
+    ``U_hat_i = (1/M) sum_k c_k q(x_i(t_k))``, and the quantisation noise of
+    the estimate is ``LSB / sqrt(12) / sqrt(M)`` when the noise dithers the
+    quantiser -- the tool's budget model.  A real design sampling at four
+    points per period (``0, pi/2, pi, 3 pi/2``) and demodulating with the
+    sine reference only uses half of the samples' signal power, which
+    doubles the quantisation variance of the estimate relative to this
+    crest scheme; this function models crest sampling only.
+
+    **Noise.**  Per-sample Gaussian analog noise, white in time, with
+    standard deviation ``noise_v sqrt(M)`` on channel 1 and
+    ``c noise_v sqrt(M)`` on channel 2, correlated with ``r`` between the
+    channels at the same instant, so that after averaging ``M`` samples the
+    envelope-estimate noise is ``noise_v`` and ``c noise_v``.
+
+    **Quantiser.**  Real ``N``-bit bipolar *mid-tread* quantiser,
+    ``LSB = 2 FS / 2**N``, ``q(x) = LSB * clip(round(x / LSB), -2**(N-1),
+    2**(N-1) - 1)`` (round half to even): zero is an output level, the
+    output spans ``-FS .. FS - LSB`` and codes saturate at the ends.  A
+    sample counts as clipped when saturation changed its code.
+
+    **Estimate.**  ``alpha_hat = atan2(U1_hat, U2_hat)``, error
+    ``wrap(alpha_hat - alpha)`` in ``(-pi, pi]``.  The grid is every
+    amplitude x every angle, ``trials`` independent estimates each,
+    vectorised over (points, trials, samples) in chunks of at most
+    ``chunk`` samples per channel; statistics are accumulated per grid point
+    with Chan's pairwise update.
+    """
+    amps = np.atleast_1d(np.asarray(amplitude_v, dtype=float))
+    angs = np.atleast_1d(np.asarray(angles_rad, dtype=float))
+    if amps.ndim != 1 or angs.ndim != 1:
+        raise ValueError("amplitude_v and angles_rad must be scalars or 1-D")
+    if not (np.all(np.isfinite(amps)) and np.all(np.isfinite(angs))):
+        raise ValueError("amplitudes and angles must be finite")
+    noise_v = float(noise_v)
+    r = float(correlation)
+    ratio = float(channel_noise_ratio)
+    fs = float(full_scale_v)
+    phase = float(carrier_phase_rad)
+    if not (noise_v >= 0 and math.isfinite(noise_v)):
+        raise ValueError("noise_v must be finite and >= 0")
+    if not abs(r) < 1:
+        raise ValueError("correlation must satisfy |r| < 1")
+    if not (ratio >= 0 and math.isfinite(ratio)):
+        raise ValueError("channel_noise_ratio must be finite and >= 0")
+    if not (fs > 0 and math.isfinite(fs)):
+        raise ValueError("full_scale_v must be finite and > 0")
+    nbits = _check_int("adc_bits", adc_bits, 1)
+    if nbits > 52:
+        raise ValueError("adc_bits must be <= 52")
+    m_s = _check_int("samples_per_estimate", samples_per_estimate, 1)
+    trials = _check_int("trials", trials, 2)
+    chunk = _check_int("chunk", chunk, 1)
+
+    lsb = 2.0 * fs / 2.0**nbits
+    cmin = -(2.0 ** (nbits - 1))
+    cmax = 2.0 ** (nbits - 1) - 1.0
+    sn1 = noise_v * math.sqrt(m_s)
+    sn2 = ratio * noise_v * math.sqrt(m_s)
+    c21 = sn2 * r
+    c22 = sn2 * math.sqrt(1.0 - r * r)
+    ref = np.where(np.arange(m_s) % 2 == 0, 1.0, -1.0)  # c_k
+    # signal samples in LSB units: U_i cos(phase) c_k / LSB
+    sig_ref = ref * (math.cos(phase) / lsb)
+    demod = ref * (lsb / m_s)  # U_hat = sum_k code_k * c_k * LSB / M
+
+    n_amp, n_ang = amps.size, angs.size
+    aa, gg = np.meshgrid(amps, angs, indexing="ij")
+    alpha = gg.reshape(-1)
+    u1 = (aa * np.sin(gg)).reshape(-1)
+    u2 = (aa * np.cos(gg)).reshape(-1)
+    npts = alpha.size
+    total = npts * trials
+
+    if trials * m_s <= chunk:
+        tb = trials
+        gb = max(1, min(npts, chunk // (trials * m_s)))
+    else:
+        tb = max(1, chunk // m_s)
+        gb = 1
+    cap = gb * tb * m_s
+    z1b = np.empty(cap)
+    z2b = np.empty(cap)
+    wb = np.empty(cap)
+    maskb = np.empty(cap, dtype=bool)
+    rng = np.random.default_rng(seed)
+
+    acc_n = np.zeros(npts)
+    acc_mean = np.zeros(npts)
+    acc_m2 = np.zeros(npts)
+    clipped = 0
+    done = 0
+    for p0 in range(0, npts, gb):
+        rows = slice(p0, min(npts, p0 + gb))
+        g = rows.stop - rows.start
+        t0 = 0
+        while t0 < trials:
+            m = min(tb, trials - t0)
+            size = g * m * m_s
+            z1 = z1b[:size].reshape(g, m, m_s)
+            z2 = z2b[:size].reshape(g, m, m_s)
+            w = wb[:size].reshape(g, m, m_s)
+            mask = maskb[:size].reshape(g, m, m_s)
+            rng.standard_normal(out=z1)
+            rng.standard_normal(out=z2)
+            # analog noise in LSB units, correlated r between channels
+            z2 *= c22 / lsb
+            np.multiply(z1, c21 / lsb, out=w)
+            z2 += w
+            z1 *= sn1 / lsb
+            z1 += (u1[rows][:, None] * sig_ref)[:, None, :]
+            z2 += (u2[rows][:, None] * sig_ref)[:, None, :]
+            est = []
+            for z in (z1, z2):
+                np.rint(z, out=z)
+                np.greater(z, cmax, out=mask)
+                clipped += int(np.count_nonzero(mask))
+                np.less(z, cmin, out=mask)
+                clipped += int(np.count_nonzero(mask))
+                np.clip(z, cmin, cmax, out=z)
+                est.append(_rowdot(z, demod))  # (g, m): U_hat_i [V]
+            e = np.arctan2(est[0], est[1])
+            e -= alpha[rows][:, None]
+            e = wrap_angle(e)
+            mean = e.mean(axis=1)
+            d = e - mean[:, None]
+            m2 = np.einsum("ij,ij->i", d, d)
+            n_old = acc_n[rows]
+            n_new = n_old + m
+            delta = mean - acc_mean[rows]
+            acc_mean[rows] += delta * (m / n_new)
+            acc_m2[rows] += m2 + delta * delta * (n_old * m / n_new)
+            acc_n[rows] = n_new
+            t0 += m
+            done += g * m
+            if progress is not None:
+                progress(done, total)
+
+    std = np.sqrt(acc_m2 / (acc_n - 1.0))
+    rms = np.sqrt(acc_mean * acc_mean + acc_m2 / acc_n)
+    shape = (n_amp, n_ang)
+    rms2 = rms.reshape(shape)
+    return SimulationResult(
+        amplitude_v=_readonly(amps),
+        angle_rad=_readonly(angs),
+        mean_rad=_readonly(acc_mean.reshape(shape)),
+        std_rad=_readonly(std.reshape(shape)),
+        rms_rad=_readonly(rms2),
+        worst_rms_rad=float(rms2.max()),
+        rms_over_angles_rad=_readonly(np.sqrt(np.mean(rms2 * rms2, axis=1))),
+        clipped_fraction=clipped / (2.0 * npts * trials * m_s),
+        trials=trials,
     )

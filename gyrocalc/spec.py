@@ -523,7 +523,9 @@ def _get(data: object, path: tuple) -> object:
 
 
 def _translate(exc: ValidationError, data: dict, where: SourceMap) -> SpecError:
-    err = exc.errors(include_url=False)[0]
+    errors = exc.errors(include_url=False)
+    # a misspelt key also shows up as a missing one: report the misspelling
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     loc = tuple(err["loc"])
     kind = err["type"]
     value = err.get("input")

@@ -1,0 +1,314 @@
+"""Exact mean and variance of the wrapped angle error via the projected-normal density.
+
+This implements the seed's eqs. (3), (4) (Bondarenko & Dolinskaya, 2013): the mean and
+variance of the error ``e = wrap(atan2(U1, U2) - alpha0)`` of the electrical angle when
+the pick-off amplitudes ``U1 = A sin(alpha0)``, ``U2 = A cos(alpha0)`` carry additive
+correlated Gaussian noise. The seed writes them as 2-D integrals over the bivariate
+normal; here the radial integral is done in closed form, which gives the density of the
+angle of a bivariate normal vector (the *projected normal* or offset normal
+distribution; Mardia 1972 for isotropic noise, Wang & Gelfand 2013 for a general
+covariance). For ``X ~ N(mu, Sigma)`` and the direction ``u(theta)``, with
+``a = u' Sigma^-1 u``, ``b = u' Sigma^-1 mu``, ``c = mu' Sigma^-1 mu``, ``m = b/sqrt(a)``::
+
+    f(theta) = exp(-c/2) / (2 pi sqrt(det Sigma) a) * [1 + m Phi(m) / phi(m)].
+
+Reduction used for the numerics
+-------------------------------
+Whitening the noise turns the problem into one with isotropic unit noise. Write the
+noise in radial (along ``mu``) and tangential (towards increasing alpha) components,
+with standard deviations ``sr``, ``st`` and covariance ``crt``, and
+``sqrt(det S) = s1 s2 sqrt(1 - r^2)``. With the upper-triangular square root of the
+(r, t) covariance, the whitened vector is ``N((kappa, 0), I)`` and its angle ``phi``
+has the one-parameter isotropic density (Mardia)::
+
+    f_kappa(phi) = exp(-kappa^2/2) / (2 pi)
+                   + kappa cos(phi) Phi(kappa cos(phi)) exp(-kappa^2 sin(phi)^2 / 2) / sqrt(2 pi),
+
+while the error is a Moebius map of ``phi`` that is continuous and increasing on
+(-pi, pi) and sends the wrap point to the wrap point::
+
+    e(phi) = atan2(beta sin(phi), cos(phi) + gamma sin(phi)),
+    kappa = A st / sqrt(det S),  beta = st^2 / sqrt(det S),  gamma = crt / sqrt(det S).
+
+(``kappa^2 = mu' S^-1 mu``; ``beta / kappa = st / A`` is the linear, delta-method
+standard deviation.) So ``E[e^k] = integral over (-pi, pi) of e(phi)^k f_kappa(phi)``, a
+1-D integral of an entire weight times a function whose only singularities are the
+complex branch points ``tan(phi) = -1/(gamma +- i beta)`` (close to the real axis
+only for strongly anisotropic noise).
+
+Quadrature (fixed rules, vectorised over points, no loop over points):
+
+* High SNR (``kappa >= 20`` and the branch points at least 20 away in the variable
+  ``x = kappa sin(phi)``): on the front half-circle ``f_kappa(phi) dphi`` is exactly
+  ``phi_N(x) Phi(sqrt(kappa^2 - x^2)) dx`` (``phi_N`` the standard normal pdf), so a
+  20-point Gauss-Hermite rule in ``x`` is used. The neglected terms (back half-circle,
+  ``1 - Phi(sqrt(kappa^2 - x^2))``) are below ``exp(-150)``. This is a quadrature in
+  the (whitened tangential) noise variable and is accurate down to ``s/A = 1e-7`` and
+  beyond.
+* Otherwise: composite 10-point Gauss-Legendre in ``phi`` on the window
+  ``[-W, W]`` (``W = pi`` for ``kappa < 9.5``, else ``12/kappa``, beyond which the mass
+  is below ``exp(-40)``), 12 uniform panels plus panels graded geometrically towards
+  the real parts of the branch points, with the number of graded panels chosen per
+  group of points.
+
+Moments are normalised by the computed zeroth moment (which is 1 to rounding; see
+:func:`_raw_moments`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.polynomial.hermite_e import hermegauss
+from numpy.polynomial.legendre import leggauss
+from scipy.special import erfcx, ndtr
+
+__all__ = ["exact_moments"]
+
+_SQRT2PI = np.sqrt(2.0 * np.pi)
+
+# Gauss-Hermite (probabilists', weight exp(-x^2/2)) for the high-SNR class.
+_GH_N = 20
+_GH_X, _GH_W = hermegauss(_GH_N)
+_GH_W = _GH_W / _SQRT2PI  # weights now sum to 1 (standard normal expectation)
+
+# Gauss-Legendre on [-1, 1] for the composite class.
+_GL_N = 10
+_GL_X, _GL_W = leggauss(_GL_N)
+
+_KAPPA_HI = 20.0  # high-SNR class needs kappa >= this ...
+_RS_HI = 20.0  # ... and the branch points at |x| >= this
+_KAPPA_FULL = 9.5  # below: integrate over the full circle
+_WIN = 12.0  # otherwise the window is |phi| <= _WIN / kappa
+_N_UNIFORM = 12  # uniform panels in the window
+_J_MAX = 60  # cap on the graded panels per side of a branch point
+_CHUNK_NODES = 2_000_000  # max nodes x points held at once
+
+
+def _reduced_parameters(u1, u2, s1, s2, r):
+    """Whitened SNR and Moebius coefficients of the reduced problem.
+
+    Parameters
+    ----------
+    u1, u2 : ndarray
+        Noiseless amplitudes ``A sin(alpha0)``, ``A cos(alpha0)``. [V]
+    s1, s2 : ndarray
+        Noise standard deviations on U1, U2. [V]
+    r : ndarray
+        Noise correlation. [-]
+
+    Returns
+    -------
+    kappa : ndarray
+        Whitened SNR ``sqrt(mu' S^-1 mu)``. [-]
+    beta, gamma : ndarray
+        Coefficients of ``e(phi) = atan2(beta sin(phi), cos(phi) + gamma sin(phi))``. [-]
+    """
+    amp = np.hypot(u1, u2)
+    sa = u1 / amp  # sin(alpha0)
+    ca = u2 / amp  # cos(alpha0)
+    p = s1 * s2 * sa * ca
+    # tangential variance st^2 = s1^2 ca^2 + s2^2 sa^2 - 2 r p, as a sum of non-negative
+    # terms (no cancellation for r -> +-1)
+    st2 = np.where(p >= 0.0,
+                   (s1 * ca - s2 * sa) ** 2 + 2.0 * (1.0 - r) * p,
+                   (s1 * ca + s2 * sa) ** 2 - 2.0 * (1.0 + r) * p)
+    crt = (s1 - s2) * (s1 + s2) * sa * ca + r * s1 * s2 * (ca - sa) * (ca + sa)
+    sdet = s1 * s2 * np.sqrt((1.0 - r) * (1.0 + r))
+    kappa = amp * np.sqrt(st2) / sdet
+    beta = st2 / sdet
+    gamma = crt / sdet
+    return kappa, beta, gamma
+
+
+def _weight(kappa, phi):
+    """Isotropic projected-normal density ``f_kappa(phi)`` in scaled form. [1/rad]
+
+    ``kappa`` and ``phi`` broadcast. For ``cos(phi) >= 0`` the direct form has no
+    cancellation; for ``cos(phi) < 0`` the bracket ``1 + m Phi(m)/phi(m)`` is evaluated
+    with ``erfcx`` of a non-negative argument (no overflow).
+    """
+    c = np.cos(phi)
+    s = np.sin(phi)
+    m = kappa * c
+    uni = np.exp(-0.5 * kappa * kappa) / (2.0 * np.pi)
+    ks = kappa * s
+    front = uni + m * ndtr(m) * np.exp(-0.5 * ks * ks) / _SQRT2PI
+    mm = np.minimum(m, 0.0)
+    back = uni * (1.0 + mm * np.sqrt(0.5 * np.pi) * erfcx(-mm / np.sqrt(2.0)))
+    return np.where(m >= 0.0, front, back)
+
+
+def _branch_points(beta, gamma):
+    """Real part and distance to the real axis of the branch points of ``e(phi)``.
+
+    They solve ``cos(phi) + (gamma +- i beta) sin(phi) = 0``, i.e.
+    ``phi = arctan(-1/(gamma + i beta)) (+ k pi)`` and conjugates. [rad]
+    """
+    # phi_s = (1/2i) log((z - i)/(z + i)), z = gamma + i beta (beta > 0)
+    zp = np.hypot(gamma, beta + 1.0)  # |z + i|
+    zm = np.hypot(gamma, beta - 1.0)  # |z - i|, 0 for isotropic noise (no branch point)
+    with np.errstate(divide="ignore"):
+        eta = 0.5 * (np.log(zp) - np.log(zm))
+    re = 0.5 * (np.arctan2(beta - 1.0, gamma) - np.arctan2(beta + 1.0, gamma))
+    re = np.where(re <= -0.5 * np.pi, re + np.pi, re)  # to (-pi/2, pi/2]
+    return re, eta
+
+
+def _moments_gh(kappa, beta, gamma):
+    """Raw moments (I0, I1, I2) by Gauss-Hermite in ``x = kappa sin(phi)``; 1-D inputs."""
+    x = _GH_X
+    k = kappa[:, None]
+    e = np.arctan2(beta[:, None] * x, np.sqrt((k - x) * (k + x)) + gamma[:, None] * x)
+    i0 = np.full(kappa.shape, _GH_W.sum())
+    i1 = e @ _GH_W
+    i2 = (e * e) @ _GH_W
+    return i0, i1, i2
+
+
+def _moments_gl(kappa, beta, gamma, nj):
+    """Raw moments (I0, I1, I2) by composite Gauss-Legendre in ``phi``; 1-D inputs.
+
+    ``nj`` (an int >= 0) is the number of graded breakpoints per side of each branch
+    point. Processed in chunks to bound memory.
+    """
+    npts = kappa.size
+    nbreak = _N_UNIFORM + 1 + 5 * nj
+    npan = nbreak - 1
+    chunk = max(1, _CHUNK_NODES // (npan * _GL_N))
+    out = [np.empty(npts) for _ in range(3)]
+    for lo in range(0, npts, chunk):
+        sl = slice(lo, min(npts, lo + chunk))
+        k, b, g = kappa[sl], beta[sl], gamma[sl]
+        win = np.where(k < _KAPPA_FULL, np.pi, np.minimum(np.pi, _WIN / k))
+        hu = 2.0 * win / _N_UNIFORM
+        brk = [-win[:, None] + hu[:, None] * np.arange(_N_UNIFORM + 1)]
+        if nj > 0:
+            phr, eta = _branch_points(b, g)
+            # copies phr + k pi: phr and c_in lie in [-pi, pi]; c_out lies just outside
+            # and only its inner side matters (it limits the panels near the ends)
+            pos = phr >= 0.0
+            c_in = np.where(pos, phr - np.pi, phr + np.pi)[:, None]
+            c_out = np.where(pos, phr + np.pi, phr - np.pi)[:, None]
+            sgn_out = np.where(pos, -1.0, 1.0)[:, None]
+            steps = 0.5 * eta[:, None] * 2.0 ** np.arange(nj)
+            phr = phr[:, None]
+            brk += [phr - steps, phr + steps, c_in - steps, c_in + steps,
+                    c_out + sgn_out * steps]
+        brk = np.concatenate(brk, axis=1)
+        brk = np.clip(brk, -win[:, None], win[:, None])
+        brk.sort(axis=1)
+        mid = 0.5 * (brk[:, 1:] + brk[:, :-1])
+        half = 0.5 * (brk[:, 1:] - brk[:, :-1])
+        phi = mid[:, :, None] + half[:, :, None] * _GL_X
+        w = (half[:, :, None] * _GL_W) * _weight(k[:, None, None], phi)
+        sp = np.sin(phi)
+        e = np.arctan2(b[:, None, None] * sp, np.cos(phi) + g[:, None, None] * sp)
+        w = w.reshape(w.shape[0], -1)
+        e = e.reshape(e.shape[0], -1)
+        out[0][sl] = w.sum(axis=1)
+        we = w * e
+        out[1][sl] = we.sum(axis=1)
+        out[2][sl] = (we * e).sum(axis=1)
+    return tuple(out)
+
+
+def _raw_moments(u1, u2, s1, s2, r):
+    """Raw moments ``(I0, I1, I2)`` of the error: integrals of ``f``, ``e f``, ``e^2 f``.
+
+    ``I0`` is the total probability (1 up to quadrature and rounding error).
+
+    Parameters
+    ----------
+    u1, u2, s1, s2, r : array_like
+        As in :func:`exact_moments`.
+
+    Returns
+    -------
+    i0, i1, i2 : ndarray
+        Broadcast shape of the inputs. [-], [rad], [rad^2]
+    """
+    arrs = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (u1, u2, s1, s2, r)))
+    shape = arrs[0].shape
+    u1, u2, s1, s2, r = (a.ravel() for a in arrs)
+    i0 = np.empty(u1.size)
+    i1 = np.empty(u1.size)
+    i2 = np.empty(u1.size)
+    if u1.size == 0:
+        return i0.reshape(shape), i1.reshape(shape), i2.reshape(shape)
+    with np.errstate(under="ignore"):
+        kappa, beta, gamma = _reduced_parameters(u1, u2, s1, s2, r)
+        # distance of the branch points from the origin in x = kappa sin(phi):
+        # |sin(phi_s)| = 1/sqrt|z^2 + 1|, z = gamma + i beta
+        zz = np.hypot(gamma, beta + 1.0) * np.hypot(gamma, beta - 1.0)
+        with np.errstate(divide="ignore"):
+            rs = kappa / np.sqrt(zz)
+        hi = (kappa >= _KAPPA_HI) & (rs >= _RS_HI)
+        if hi.any():
+            i0[hi], i1[hi], i2[hi] = _moments_gh(kappa[hi], beta[hi], gamma[hi])
+        lo = ~hi
+        if lo.any():
+            k, b, g = kappa[lo], beta[lo], gamma[lo]
+            win = np.where(k < _KAPPA_FULL, np.pi, np.minimum(np.pi, _WIN / k))
+            hu = 2.0 * win / _N_UNIFORM
+            _, eta = _branch_points(b, g)
+            # graded breakpoints (eta/2) 2^j, j < nj, reaching the uniform panel width
+            with np.errstate(divide="ignore"):
+                nj = np.ceil(np.log2(np.maximum(2.0 * hu / eta, 1.0))).astype(int) + 1
+            nj = np.where(eta >= 2.0 * hu, 0, np.minimum(nj, _J_MAX))
+            idx = np.flatnonzero(lo)
+            r0 = np.empty(idx.size)
+            r1 = np.empty(idx.size)
+            r2 = np.empty(idx.size)
+            for j in np.unique(nj):
+                sel = nj == j
+                r0[sel], r1[sel], r2[sel] = _moments_gl(k[sel], b[sel], g[sel], int(j))
+            i0[idx], i1[idx], i2[idx] = r0, r1, r2
+    return i0.reshape(shape), i1.reshape(shape), i2.reshape(shape)
+
+
+def exact_moments(u1, u2, s1, s2, r):
+    """Exact mean and variance of the wrapped angle error (seed eqs. (3), (4)).
+
+    The error is ``e = wrap(atan2(U1, U2) - alpha0)`` wrapped to (-pi, pi], where
+    ``U1 = u1 + n1``, ``U2 = u2 + n2``, ``(u1, u2) = A (sin(alpha0), cos(alpha0))`` and
+    ``(n1, n2)`` is zero-mean Gaussian with covariance
+    ``[[s1^2, r s1 s2], [r s1 s2, s2^2]]``. The seed's 2-D integrals over the bivariate
+    normal are reduced to 1-D integrals over the projected-normal (offset normal)
+    density of the angle (Wang & Gelfand 2013), evaluated by fixed Gauss-Hermite /
+    composite Gauss-Legendre rules as array operations; see the module docstring.
+
+    Parameters
+    ----------
+    u1 : array_like
+        Noiseless amplitude ``A sin(alpha0)`` of pick-off 1. [V]
+    u2 : array_like
+        Noiseless amplitude ``A cos(alpha0)`` of pick-off 2. [V]
+    s1 : array_like
+        Noise standard deviation on U1, > 0. [V]
+    s2 : array_like
+        Noise standard deviation on U2, > 0. [V]
+    r : array_like
+        Correlation of the two noises, |r| < 1. [-]
+
+    Returns
+    -------
+    mean : ndarray
+        ``E[e]``, broadcast shape of the inputs (0-d for scalar inputs). [rad]
+    var : ndarray
+        ``Var[e]``, same shape. [rad^2]
+
+    Notes
+    -----
+    Inputs are not validated (the caller does it): ``s1, s2 > 0``, ``|r| < 1`` and
+    ``(u1, u2) != (0, 0)`` are assumed. Only the ratios ``s/A`` matter. Accuracy
+    (against a 30-digit mpmath integration of the general density) is better than
+    1e-9 relative on the standard deviation, and 1e-9 of the standard deviation on the
+    mean, from ``s/A = 1e-7`` to ``s/A = 10``, ``|r| <= 0.99``, ``s2/s1`` in [0.1, 10].
+    For ``s/A -> 0`` the variance tends to the linear one ``st^2/A^2`` and the mean to
+    the second-order bias; for ``s/A -> inf`` the error tends to uniform
+    (std ``pi/sqrt(3)``).
+    """
+    i0, i1, i2 = _raw_moments(u1, u2, s1, s2, r)
+    mean = i1 / i0
+    var = i2 / i0 - mean * mean
+    return mean, np.maximum(var, 0.0)
