@@ -66,7 +66,9 @@ def wrap_angle(x):
         returned for scalar input, an array otherwise.
     """
     arr = np.asarray(x, dtype=float)
-    y = _PI - np.remainder(_PI - arr, _TWO_PI)
+    inside = (arr > -_PI) & (arr <= _PI)
+    # values already in range are returned unchanged (bit-exact)
+    y = np.where(inside, arr, _PI - np.remainder(_PI - arr, _TWO_PI))
     # np.remainder can round up to exactly 2*pi for tiny negative arguments,
     # which would give -pi: move that (and anything rounding below) to +pi.
     y = np.where(y <= -_PI, y + _TWO_PI, y)

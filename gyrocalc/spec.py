@@ -389,8 +389,9 @@ def _construct(node, path, lines, file, loader):
 
 def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
     lines: dict = {(): (file, 1)}
-    loader = yaml.SafeLoader(text)
+    loader = None
     try:
+        loader = yaml.SafeLoader(text)
         node = loader.get_single_node()
         if node is None:
             raise SpecError("the file is empty; expected a mapping of spec keys (target, amplitude, ...)",
@@ -402,7 +403,8 @@ def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
         raise SpecError(f"invalid YAML: {problem}", file=file,
                         line=mark.line + 1 if mark else None) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     return data, SourceMap(file, lines)
 
 

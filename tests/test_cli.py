@@ -1,0 +1,170 @@
+"""The command line through click's CliRunner: stdout, stderr and exit codes."""
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from gyrocalc.cli import main
+from gyrocalc.spec import spec_json_schema
+
+ROOT = Path(__file__).resolve().parent.parent
+BASELINE = str(ROOT / "configs" / "hrg-baseline.yaml")
+
+
+def run(*args):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def test_solve_table():
+    r = run("solve", BASELINE)
+    assert r.exit_code == 0, r.output
+    assert "noise-floor limit -97.9 dBFS" in r.stdout
+    assert "infeasible" in r.stdout and "A_min ≥" in r.stdout
+    assert "warning:" in r.stderr  # -105 and -110 dBFS: quantiser not dithered
+
+
+def test_solve_json_keys():
+    r = run("solve", BASELINE, "--format", "json")
+    assert r.exit_code == 0
+    d = json.loads(r.stdout)
+    assert list(d) == ["source", "requirements", "cases", "warnings"]
+    for k in ("allowed_noise_v", "noise_floor_limit_db", "adc_bits_noiseless_front_end"):
+        assert k in d["requirements"]
+    assert len(d["cases"]) == 9
+    for c in d["cases"]:
+        for k in ("noise_floor_db", "feasible", "adc_bits", "sensitivity_v", "noise_floor_required_db",
+                  "margin_db", "achieved_angle_error_rad"):
+            assert k in c
+        assert (c["adc_bits"] is None) == (not c["feasible"])
+    assert d["cases"][6]["noise_floor_db"] == -100 and d["cases"][6]["adc_bits"] == 17
+
+
+def test_solve_yaml_and_csv(tmp_path):
+    r = run("solve", BASELINE, "--format", "yaml")
+    assert yaml.safe_load(r.stdout)["requirements"]["adc_bits_noiseless_front_end"] == 16
+    out = tmp_path / "cases.csv"
+    r = run("solve", BASELINE, "--format", "csv", "-o", str(out))
+    assert r.exit_code == 0 and r.stdout == ""
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("noise_floor_db,feasible,adc_bits,")
+    assert len(lines) == 10
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_default_spec_says_which():
+    r = run("solve", "--format", "json")
+    assert r.exit_code == 0
+    assert "packaged default spec" in r.stderr
+    assert json.loads(r.stdout)["source"] == "<packaged default spec>"
+
+
+def test_quick_query_without_file():
+    r = run("solve", "--target", "10 arcsec", "--amplitude", "50 mV..2 V", "--noise-floor", "-100 dB",
+            "--correlation", "0.3", "--full-scale", "2.5 V", "--format", "json")
+    assert r.exit_code == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["requirements"]["worst_case_amplitude_v"] == pytest.approx(0.05)
+    assert d["cases"][0]["noise_floor_db"] == -100
+
+
+def test_quick_query_missing_key():
+    r = run("solve", "--target", "10 arcsec")
+    assert r.exit_code == 2
+    assert r.stderr.startswith("error: command line: amplitude: required key is missing")
+
+
+def test_set_overrides():
+    r = run("solve", BASELINE, "--set", "correlation=0.5", "--set", "noise_floor=[-80 dB, -100 dB]",
+            "--format", "json")
+    d = json.loads(r.stdout)
+    assert [c["noise_floor_db"] for c in d["cases"]] == [-80, -100]
+
+
+def test_schema_command_matches_the_shipped_schema():
+    r = run("schema")
+    assert json.loads(r.stdout) == spec_json_schema()
+    shipped = json.loads((ROOT / "gyrocalc" / "data" / "spec.schema.json").read_text())
+    assert shipped == spec_json_schema(), "regenerate with: gyrocalc schema -o gyrocalc/data/spec.schema.json"
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["solve", "/nonexistent/x.yaml"], "error: /nonexistent/x.yaml: no such file"),
+    (["solve", BASELINE, "--set", "correlation=1"], "error: --set: correlation: must satisfy -1 < r < 1, got 1"),
+    (["solve", BASELINE, "--amplitude", "3 V"], "error: --amplitude: expected a range"),
+    (["solve", BASELINE, "--format", "xml"], "Invalid value for '--format'"),
+    (["bogus"], "No such command"),
+])
+def test_bad_input_exit_2_one_line(args, msg):
+    r = run(*args)
+    assert r.exit_code == 2
+    assert msg in r.stderr
+    assert "Traceback" not in r.output
+
+
+def test_traceback_flag_reraises():
+    with pytest.raises(Exception, match="no such file"):
+        CliRunner().invoke(main, ["--traceback", "solve", "/nonexistent.yaml"], catch_exceptions=False)
+
+
+SPEC = yaml.safe_load(Path(BASELINE).read_text())
+VALUES = st.one_of(
+    st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12), st.sampled_from(["1 V", "-3 dB", "3 deg", "0 V", "-1 mV", "5 nV/sqrt(Hz)", "1 sigma",
+                                           "0.9973", "nan V", "1e400 V", "..", "{from: 1}"]),
+    st.lists(st.sampled_from(["-80 dB", 3, "x"]), max_size=3),
+    st.dictionaries(st.sampled_from(["from", "to", "step", "num", "min", "max", "x"]),
+                    st.sampled_from(["-80 dB", "-90 dB", "1 dB", 0, "1 V", 2]), max_size=4),
+)
+
+
+def _paths(d, prefix=()):
+    for k, v in d.items():
+        yield prefix + (k,)
+        if isinstance(v, dict):
+            yield from _paths(v, prefix + (k,))
+
+
+PATHS = list(_paths(SPEC))
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(mutations=st.lists(st.tuples(st.sampled_from(PATHS + [("extra",), ("target", "typo")]),
+                                    st.one_of(VALUES, st.just("__delete__"))), min_size=1, max_size=3))
+def test_mutated_specs_never_traceback(tmp_path, mutations):
+    import copy
+
+    d = copy.deepcopy(SPEC)
+    for path, value in mutations:
+        node = d
+        for p in path[:-1]:
+            if not isinstance(node.get(p), dict):
+                node[p] = {}
+            node = node[p]
+        if value == "__delete__":
+            node.pop(path[-1], None)
+        else:
+            node[path[-1]] = value
+    p = tmp_path / "fuzz.yaml"
+    p.write_text(yaml.safe_dump(d), encoding="utf-8")
+    r = CliRunner().invoke(main, ["solve", str(p), "--format", "json"])
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    assert r.exit_code in (0, 2), r.output
+    assert "Traceback" not in r.output
+    if r.exit_code == 2:
+        err = r.stderr.strip()
+        assert err.startswith("error: ") and "\n" not in err
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=st.text(max_size=200))
+def test_random_text_never_tracebacks(tmp_path, text):
+    p = tmp_path / "random.yaml"
+    p.write_text(text, encoding="utf-8")
+    r = CliRunner().invoke(main, ["solve", str(p), "--format", "json"])
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    assert r.exit_code in (0, 2)

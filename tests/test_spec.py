@@ -1,0 +1,136 @@
+"""Spec validation: every malformed spec is one located, explained SpecError."""
+
+import json
+
+import pytest
+
+from gyrocalc.errors import SpecError
+from gyrocalc.spec import load_spec, spec_json_schema
+
+GOOD = """\
+target:
+  angle_error: 0.01 deg
+amplitude:
+  min: 200 mV
+  max: 2 V
+noise_floor: -100 dB
+correlation: 0.2
+"""
+
+
+def write(tmp_path, text, name="spec.yaml"):
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def test_defaults(tmp_path):
+    s = load_spec(write(tmp_path, GOOD))
+    assert s.target.level.k == 1 and s.target.angle == "electrical"
+    assert s.sensor.mode_number == 2 and s.sensor.angular_gain == 0.277
+    assert s.noise_reference == "full_scale" and s.channel_noise_ratio == 1
+    assert s.full_scale_v == 2.0  # default: gain * amplitude.max
+    assert s.adc.enob_loss == 0 and s.adc.samples_per_estimate == 1
+    assert s.front_end.gain == 1 and s.front_end.bandwidth is None
+    assert s.noise_floor == (-100.0,)
+
+
+def test_noise_floor_forms(tmp_path):
+    s = load_spec(write(tmp_path, GOOD.replace("-100 dB", "{from: -70 dB, to: -110 dB, step: 5 dB}")))
+    assert s.noise_floor == tuple(float(x) for x in range(-70, -111, -5))
+    s = load_spec(write(tmp_path, GOOD.replace("-100 dB", "[-80 dB, -100 dB]")))
+    assert s.noise_floor == (-80.0, -100.0)
+
+
+CASES = [
+    # (replace this, with that, line, key, message regex)
+    ("  min: 200 mV", "  min: 5 V", 4, "amplitude.min", r"must be below amplitude.max \(2 V\), got 5 V"),
+    ("  min: 200 mV", "  min: 3 deg", 4, "amplitude.min", r"'deg' is a unit of angle, expected a voltage"),
+    ("  min: 200 mV", "  min: -1 V", 4, "amplitude.min", r"must be positive, got '-1 V'"),
+    ("  min: 200 mV", "  min: 0 V", 4, "amplitude.min", r"must be positive"),
+    ("  min: 200 mV", "  min: .nan", 4, "amplitude.min", r"must be finite"),
+    ("  min: 200 mV", "  min: .inf", 4, "amplitude.min", r"must be finite"),
+    ("  max: 2 V", "  max: 2 furlongs", 5, "amplitude.max", r"unknown unit 'furlongs'.*units: V, mV"),
+    ("correlation: 0.2", "correlation: 1", 7, "correlation", r"-1 < r < 1, got 1"),
+    ("correlation: 0.2", "correlation: -1.5", 7, "correlation", r"-1 < r < 1, got -1.5"),
+    ("correlation: 0.2", "correlation: high", 7, "correlation", r"expected a number, got 'high'"),
+    ("noise_floor: -100 dB", "noise_floor: 3 dB", 6, "noise_floor", r"in dBFS must be 0 dB or below, got 3 dB"),
+    ("noise_floor: -100 dB", "noise_floor: [-80 dB, 5 dB]", 6, "noise_floor[1]", r"0 dB or below, got 5 dB"),
+    ("noise_floor: -100 dB", "noise_floor: -100 V", 6, "noise_floor", r"'V' is a unit of voltage"),
+    ("noise_floor: -100 dB", "noise_floor: {from: -70 dB, to: -110 dB}", 6, "noise_floor.step",
+     r"exactly one of 'step' or 'num'"),
+    ("noise_floor: -100 dB", "noise_floor: {from: -70 dB, to: -110 dB, stp: 5 dB}", 6, "noise_floor.stp",
+     r"did you mean 'step'"),
+    ("noise_floor: -100 dB", "noise_floor: []", 6, "noise_floor", r"empty list"),
+    ("  angle_error: 0.01 deg", "  angle_error: 0.01 mV", 2, "target.angle_error", r"unit of voltage"),
+    ("  angle_error: 0.01 deg", "  angle_eror: 0.01 deg", 2, "target.angle_eror",
+     r"unknown key; did you mean 'angle_error'\?"),
+    ("correlation: 0.2", "corelation: 0.2", 7, "corelation", r"unknown key; did you mean 'correlation'\?"),
+    ("correlation: 0.2", "correlation: 0.2\nlevel: 3 sigma", 8, "level", r"unknown key"),
+    ("target:\n  angle_error: 0.01 deg\n", "", 1, "target", r"required key is missing"),
+    ("  angle_error: 0.01 deg", "  angle_error: 0.01 deg\n  level: 1.5", 3, "target.level",
+     r"coverage probability must be in \(0, 1\), got 1.5"),
+    ("  angle_error: 0.01 deg", "  angle_error: 0.01 deg\n  level: 0", 3, "target.level", r"\(0, 1\)"),
+    ("  angle_error: 0.01 deg", "  angle_error: 0.01 deg\n  angle: mechanical", 3, "target.angle",
+     r"expected 'electrical' or 'rotation', got 'mechanical'"),
+    ("correlation: 0.2", "correlation: 0.2\nnoise_reference: 2 V", 8, "noise_reference",
+     r"expected one of 'full_scale'"),
+    ("correlation: 0.2", "correlation: 0.2\nadc:\n  samples_per_estimate: 2.5", 9,
+     "adc.samples_per_estimate", r"whole number >= 1, got 2.5"),
+    ("correlation: 0.2", "correlation: 0.2\nadc:\n  enob_loss: -1", 9, "adc.enob_loss", r"zero or positive"),
+    ("correlation: 0.2", "correlation: 0.2\nfront_end:\n  gain: 0", 9, "front_end.gain", r"must be positive"),
+    ("correlation: 0.2", "correlation: 0.2\nfront_end:\n  bandwidth: 3 V", 9, "front_end.bandwidth",
+     r"unit of voltage, expected a frequency"),
+    ("correlation: 0.2", "correlation: 0.2\nadc: 16", 8, "adc", r"expected a mapping with keys full_scale"),
+    ("correlation: 0.2", "correlation: 0.2\ncorrelation: 0.3", 8, "correlation", r"duplicate key"),
+]
+
+
+@pytest.mark.parametrize("old,new,line,key,msg", CASES)
+def test_bad_spec(tmp_path, old, new, line, key, msg):
+    text = GOOD.replace(old, new)
+    assert text != GOOD
+    p = write(tmp_path, text)
+    with pytest.raises(SpecError, match=msg) as ei:
+        load_spec(p)
+    e = ei.value
+    assert (e.file, e.line, e.key) == (str(p), line, key), str(e)
+    assert str(e).startswith(f"{p}:{line}: {key}: ")
+
+
+@pytest.mark.parametrize("text,msg", [
+    ("", r":1: the file is empty"),
+    ("# only a comment\n", r":1: the file is empty"),
+    ("- 1\n- 2\n", r":1: the document is a list; expected a mapping"),
+    ("42\n", r":1: the document is a int"),
+    ("target: [1\n", r":2: invalid YAML"),
+    ("target:\n\tx: 1\n", r"invalid YAML"),
+])
+def test_bad_documents(tmp_path, text, msg):
+    with pytest.raises(SpecError, match=msg):
+        load_spec(write(tmp_path, text))
+
+
+def test_missing_file_and_directory(tmp_path):
+    with pytest.raises(SpecError, match=r"nope.yaml: no such file"):
+        load_spec(tmp_path / "nope.yaml")
+    with pytest.raises(SpecError, match=r"is a directory"):
+        load_spec(tmp_path)
+
+
+def test_overrides(tmp_path):
+    p = write(tmp_path, GOOD)
+    s = load_spec(p, ["correlation=0.5", "noise_floor=[-80 dB, -100 dB]", "adc.full_scale=2.5 V"])
+    assert s.correlation == 0.5 and s.noise_floor == (-80.0, -100.0) and s.full_scale_v == 2.5
+    with pytest.raises(SpecError, match=r"^--set: correlation: must satisfy -1 < r < 1, got 2$"):
+        load_spec(p, ["correlation=2"])
+    with pytest.raises(SpecError, match=r"--set: expected key=value"):
+        load_spec(p, ["correlation"])
+
+
+def test_json_schema_describes_the_keys():
+    schema = spec_json_schema()
+    json.dumps(schema)
+    assert set(schema["required"]) == {"target", "amplitude", "noise_floor", "correlation"}
+    assert schema["additionalProperties"] is False
+    assert "angle_error" in schema["$defs"]["Target"]["properties"]
