@@ -27,7 +27,7 @@ The functions are vectorised: every argument broadcasts, so a sweep is one call.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -296,11 +296,13 @@ class Solution:
     cases: tuple[Case, ...]
     warnings: tuple[str, ...] = ()
     source: str = ""
+    method: str = "linear"
 
     def as_dict(self) -> dict:
         """JSON-ready mapping with stable key order."""
         return {
             "source": self.source,
+            "method": self.method,
             "requirements": {f.name: getattr(self.requirements, f.name) for f in fields(Requirements)},
             "cases": [{k: getattr(c, k) for k in CASE_KEYS} for c in self.cases],
             "warnings": list(self.warnings),
@@ -328,8 +330,8 @@ def spec_arrays(spec, noise_floor_db=None) -> dict:
     )
 
 
-def solve(spec, *, source: str = "") -> Solution:
-    """Invert the worst-case linear error (13) for every noise floor of a spec.
+def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
+    """Invert the worst-case angle error for every noise floor of a spec.
 
     Parameters
     ----------
@@ -337,6 +339,10 @@ def solve(spec, *, source: str = "") -> Solution:
         A validated spec.
     source : str
         Where the spec came from, echoed in the result.
+    method : {'linear', 'exact'}
+        ``linear`` inverts the worst case of (13) in closed form; ``exact`` inverts the
+        exact worst-case RMS error (seed (3), (4), bias included) by root-finding in the
+        allowed noise, starting from the linear answer.
 
     Returns
     -------
@@ -367,6 +373,24 @@ def solve(spec, *, source: str = "") -> Solution:
         adc_bits_noiseless_front_end=int(first["adc_bits_noiseless_front_end"]),
     )
     warnings = []
+    if method == "exact":
+        exact_cases = []
+        limit = req.allowed_noise_v
+        for c in cases:
+            ec, limit = _exact_case(spec, c, req.allowed_noise_v)
+            exact_cases.append(ec)
+        cases = exact_cases
+        limit_db = 20 * np.log10(limit / spec.reference_v) if np.isfinite(limit) else np.inf
+        req = replace(req, allowed_noise_v=float(limit), noise_floor_limit_db=float(limit_db))
+    elif method == "linear":
+        for c in cases:
+            dep = linear_model_departure(spec, c)
+            if dep is not None and abs(dep) > 0.01:
+                warnings.append(
+                    f"noise floor {c.noise_floor_db:g} dB: the linear model (13) is off by {100 * dep:+.1f} % "
+                    "from the exact statistics at this design point; use --method exact")
+    else:
+        raise ValueError(f"unknown method {method!r}; expected 'linear' or 'exact'")
     for c in cases:
         if c.feasible and not c.dithered:
             warnings.append(
@@ -378,4 +402,144 @@ def solve(spec, *, source: str = "") -> Solution:
         warnings.append(
             f"the largest amplitude at the ADC ({spec.front_end.gain * spec.amplitude.max:g} V) exceeds "
             f"the full scale ({spec.full_scale_v:g} V): the ADC clips")
-    return Solution(req, tuple(cases), tuple(warnings), source)
+    return Solution(req, tuple(cases), tuple(warnings), source, method)
+
+
+# ---------------------------------------------------------------------------------------
+# The exact statistics (seed (3), (4)) at the worst case, and their inversion.
+
+#: below this 1-sigma error the linear model (13) is exact to far better than 1 %
+#: (its relative error is O((s/A)^2) ~ 1e-4 here), so the exact statistics are skipped
+LINEAR_SAFE_SIGMA_RAD = 0.01
+
+
+def exact_worst_rms(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles=90):
+    """Worst-case RMS angle error over the angle from the exact statistics. [rad]
+
+    Per channel: analog noise n (channel 2: c n) with correlation r, plus independent
+    quantisation noise q; the totals are s1^2 = n^2 + q^2, s2^2 = c^2 n^2 + q^2 with
+    correlation r c n^2 / (s1 s2). The RMS includes the bias, which the linear model
+    neglects. The statistics have period pi in the angle (U -> -U); the maximum is taken
+    over ``n_angles`` angles in [0, pi) plus the linear worst angle.
+
+    Parameters
+    ----------
+    amplitude_v : float
+        Envelope amplitude at the ADC. [V]
+    noise_v, q_v : array_like
+        Analog and quantisation noise of channel 1's envelope estimate. [V]
+    channel_noise_ratio, correlation : float
+        c and r of the analog noise. [-]
+    """
+    from .errormodel import angle_error
+
+    n = np.asarray(noise_v, dtype=float)[..., None]
+    q = np.asarray(q_v, dtype=float)[..., None]
+    c, r = channel_noise_ratio, correlation
+    s1 = np.sqrt(n * n + q * q)
+    s2 = np.sqrt((c * n) ** 2 + q * q)
+    rho = r * c * n * n / (s1 * s2)
+    a = np.append(np.linspace(0.0, np.pi, n_angles, endpoint=False), float(worst_case_angle(1.0, c, r)))
+    res = angle_error(amplitude_v * np.sin(a), amplitude_v * np.cos(a), s1, s2, rho, method="exact")
+    return res.rms_rad.max(axis=-1)
+
+
+def _root_log(f, lo, hi):
+    """Root of an increasing f on a log scale, bracketing outward from [lo, hi]."""
+    from scipy.optimize import brentq
+
+    for _ in range(60):
+        if f(lo) < 0:
+            break
+        lo /= 4.0
+    for _ in range(60):
+        if f(hi) > 0:
+            break
+        hi *= 4.0
+    x = brentq(lambda t: f(np.exp(t)), np.log(lo), np.log(hi), xtol=1e-12, rtol=1e-12)
+    return float(np.exp(x))
+
+
+def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:
+    """Redo one case with the exact worst-case RMS in place of (13)."""
+    sig = spec.target_sigma_rad
+    g = spec.front_end.gain
+    a_adc = g * spec.amplitude.min
+    c, r = spec.channel_noise_ratio, spec.correlation
+    fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
+    ref = spec.reference_v
+    n = ref * 10.0 ** (case.noise_floor_db / 20.0)
+    worst = lambda nn, qq: float(exact_worst_rms(a_adc, nn, qq, c, r))  # noqa: E731
+    uniform = np.pi / np.sqrt(3.0)                   # RMS of a uniform angle: the most noise can do
+    if sig >= uniform * (1 - 1e-9):
+        limit = np.inf
+    else:
+        limit = _root_log(lambda nn: worst(nn, 0.0) - sig, lin_limit_v / 2, lin_limit_v * 2)
+    limit_db = 20 * np.log10(limit / ref) if np.isfinite(limit) else np.inf
+    if not (worst(n, 0.0) < sig):
+        return replace(case, feasible=False, adc_bits=None, ideal_snr_db=None, lsb_v=None,
+                       quantisation_noise_v=None, sensitivity_v=None, sensitivity_v_per_sqrt_hz=None,
+                       noise_floor_required_db=float(limit_db), margin_db=float(limit_db - case.noise_floor_db),
+                       achieved_sigma_rad=None, achieved_angle_error_rad=None,
+                       floor_sigma_rad=worst(n, 0.0), dithered=False), float(limit)
+    bits = case.adc_bits if case.adc_bits is not None else int(np.floor(loss)) + 1
+    qn = lambda b: float(quantisation_noise(b, fs, loss, m))  # noqa: E731
+    while bits > np.floor(loss) + 1 and worst(n, qn(bits - 1)) <= sig:
+        bits -= 1
+    while worst(n, qn(bits)) > sig:
+        bits += 1
+    q = qn(bits)
+    n_max = _root_log(lambda nn: worst(nn, q) - sig, max(n, 1e-300), limit)
+    achieved = worst(n, q)
+    bw = spec.front_end.bandwidth
+    req_db = 20 * np.log10(n_max / ref)
+    step = float(lsb(bits, fs, loss))
+    return replace(
+        case, feasible=True, adc_bits=int(bits), ideal_snr_db=6.02 * bits + 1.76, lsb_v=step,
+        quantisation_noise_v=q, sensitivity_v=n_max / g,
+        sensitivity_v_per_sqrt_hz=None if bw is None else n_max / g / np.sqrt(bw),
+        noise_floor_required_db=float(req_db), margin_db=float(req_db - case.noise_floor_db),
+        achieved_sigma_rad=achieved, achieved_angle_error_rad=spec.target.level.k * achieved,
+        floor_sigma_rad=worst(n, 0.0), dithered=bool(n * np.sqrt(m) >= 0.5 * step)), float(limit)
+
+
+def linear_model_departure(spec, case: Case) -> float | None:
+    """Relative difference of the linear and exact worst-case errors at a solved case.
+
+    None when the case is infeasible or the error is so small that (13) is exact to far
+    better than 1 % (below :data:`LINEAR_SAFE_SIGMA_RAD`), where the exact statistics
+    are not computed.
+    """
+    if not case.feasible or case.achieved_sigma_rad < LINEAR_SAFE_SIGMA_RAD:
+        return None
+    n = spec.reference_v * 10.0 ** (case.noise_floor_db / 20.0)
+    a_adc = spec.front_end.gain * spec.amplitude.min
+    ex = float(exact_worst_rms(a_adc, n, case.quantisation_noise_v, spec.channel_noise_ratio, spec.correlation))
+    return case.achieved_sigma_rad / ex - 1.0
+
+
+def predicted_readout(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation):
+    """Linear prediction of the read-out's angle error for :func:`gyrocalc.montecarlo.simulate_readout`.
+
+    With per-channel totals s1^2 = n^2 + q^2, s2^2 = c^2 n^2 + q^2 and cross term
+    r c n^2 (quantisation independent), (13) gives the worst case over the angle
+    sqrt(q^2 + n^2 lambda_R) / A and the RMS over a uniform grid of angles
+    sqrt((s1^2 + s2^2) / 2) / A (the cross term averages out).
+
+    Parameters
+    ----------
+    amplitude_v : array_like
+        Amplitudes at the ADC. [V]
+    noise_v, q_v : float
+        Analog and quantisation noise of channel 1's envelope estimate. [V]
+
+    Returns
+    -------
+    worst_rad, rms_over_angles_rad : ndarray
+        [rad]
+    """
+    a = np.asarray(amplitude_v, dtype=float)
+    lam_r = noise_eigen_max(1.0, channel_noise_ratio, correlation)
+    worst = np.sqrt(q_v * q_v + noise_v * noise_v * lam_r) / a
+    mean_var = 0.5 * (noise_v * noise_v * (1 + channel_noise_ratio**2) + 2 * q_v * q_v)
+    return worst, np.sqrt(mean_var) / a

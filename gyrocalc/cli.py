@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 
 import click
+import numpy as np
 
 from .errors import ExitStatus, GyrocalcError
 
@@ -167,9 +168,11 @@ def _load(spec_file, overrides, flags: dict, extra_blocks=()):
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a spec key, e.g. --set correlation=0.5 (repeatable).")
 @_query_options
+@click.option("--method", type=click.Choice(["linear", "exact"]), default="linear", show_default=True,
+              help="Invert the linear model (13) or the exact statistics (3), (4).")
 @_FORMAT
 @_OUTPUT
-def solve(spec_file, overrides, fmt, output, **flags):
+def solve(spec_file, overrides, method, fmt, output, **flags):
     """From an angle target to ADC bits and input-stage sensitivity.
 
     SPEC_FILE is a YAML spec (see `gyrocalc schema`); without one, the packaged default
@@ -183,7 +186,7 @@ def solve(spec_file, overrides, fmt, output, **flags):
     if source == DEFAULT_SPEC:
         click.echo("note: no spec file given; using the packaged default spec "
                    "(gyrocalc/data/default.yaml, the same as configs/hrg-baseline.yaml)", err=True)
-    sol = solve_spec(spec, source=source)
+    sol = solve_spec(spec, source=source, method=method)
     if fmt == "table" and not output:
         from .report import solution_table
 
@@ -210,6 +213,204 @@ def schema(output):
     from .spec import spec_json_schema
 
     _emit(json.dumps(spec_json_schema(), indent=2) + "\n", output)
+    return ExitStatus.OK
+
+
+# ---------------------------------------------------------------------------------------
+# error: forward queries
+
+_ERROR_METHODS = ("linear", "second-order", "exact", "mc", "crb", "crb-known-amplitude")
+
+
+def _quantity(flag: str, value, kind: str) -> float:
+    from .errors import SpecError
+    from .units import parse_quantity
+
+    try:
+        return parse_quantity(value, kind)
+    except GyrocalcError as exc:
+        raise SpecError(str(exc), file=flag) from None
+
+
+@main.command()
+@click.option("--u1", help="Noiseless envelope of channel 1, e.g. '30 mV' (with --u2).")
+@click.option("--u2", help="Noiseless envelope of channel 2, e.g. '1 V'.")
+@click.option("--amplitude", "amplitude", help="Envelope amplitude A (with --angle) instead of --u1/--u2.")
+@click.option("--angle", help="Electrical angle alpha, e.g. '30 deg'.")
+@click.option("--sigma", required=True, help="Noise standard deviation on U1, e.g. '5 mV'.")
+@click.option("--sigma2", help="Noise standard deviation on U2 (default: --sigma).")
+@click.option("-r", "--correlation", type=float, default=0.0, show_default=True, help="Noise correlation r.")
+@click.option("--method", type=click.Choice(_ERROR_METHODS + ("all",)), default="all", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True, help="Monte Carlo seed.")
+@click.option("--digits", type=click.IntRange(1, 6), default=2, show_default=True,
+              help="Monte Carlo: significant digits for adaptive stopping (JCGM 101 7.9).")
+@click.option("--trials", type=click.IntRange(2, None), help="Monte Carlo: a fixed number of trials instead.")
+@click.option("--max-trials", type=click.IntRange(2, None), default=10_000_000, show_default=True)
+@click.option("--format", "fmt", type=click.Choice(["table", "json", "yaml"]), default="table", show_default=True)
+def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, digits, trials, max_trials, fmt):
+    """Angle error of noisy envelopes: bias, std and RMS by each method.
+
+    Give the envelopes as --u1/--u2 or as --amplitude/--angle.
+    """
+    import math
+
+    from .errors import SpecError
+
+    if (u1 is None) != (u2 is None) or (amplitude is None) != (angle is None) or \
+            (u1 is None) == (amplitude is None):
+        raise SpecError("give either --u1 and --u2, or --amplitude and --angle", file="command line")
+    if u1 is not None:
+        v1, v2 = _quantity("--u1", u1, "voltage"), _quantity("--u2", u2, "voltage")
+    else:
+        a = _quantity("--amplitude", amplitude, "voltage")
+        th = _quantity("--angle", angle, "angle")
+        v1, v2 = a * math.sin(th), a * math.cos(th)
+    if v1 == 0 and v2 == 0:
+        raise SpecError("the envelopes are both zero: the angle is undefined", file="--u1")
+    s1 = _quantity("--sigma", sigma, "voltage")
+    s2 = s1 if sigma2 is None else _quantity("--sigma2", sigma2, "voltage")
+    for flag, v in (("--sigma", s1), ("--sigma2", s2)):
+        if not v > 0:
+            raise SpecError(f"must be positive, got {v:g}", file=flag)
+    if not -1 < correlation < 1:
+        raise SpecError(f"must satisfy -1 < r < 1, got {correlation:g}", file="--correlation")
+
+    from .errormodel import angle_error
+
+    methods = _ERROR_METHODS if method == "all" else (method,)
+    results = {}
+    for m in methods:
+        results[m] = angle_error(v1, v2, s1, s2, correlation, method=m, seed=seed, digits=digits,
+                                 trials=trials, max_trials=max_trials)
+    warnings = []
+    if "linear" in results and "exact" in results:
+        lin, ex = float(results["linear"].std_rad), float(results["exact"].std_rad)
+        if abs(lin / ex - 1) > 0.01:
+            warnings.append(f"the linear model (13) is off by {100 * (lin / ex - 1):+.1f} % from the exact std "
+                            "here: the noise is too large for the first-order expansion")
+    if "mc" in results and not bool(np.all(results["mc"].trials < max_trials)):
+        warnings.append(f"Monte Carlo hit --max-trials ({max_trials}) before reaching {digits} digits")
+    data = {"inputs": {"u1_v": v1, "u2_v": v2, "amplitude_v": math.hypot(v1, v2),
+                       "angle_rad": math.atan2(v1, v2), "sigma1_v": s1, "sigma2_v": s2,
+                       "correlation": correlation}}
+    for m, res in results.items():
+        entry = {"mean_rad": float(res.mean_rad), "std_rad": float(res.std_rad), "rms_rad": float(res.rms_rad)}
+        if res.trials is not None:
+            entry.update(mean_se_rad=float(res.mean_se_rad), std_se_rad=float(res.std_se_rad),
+                         rms_se_rad=float(res.rms_se_rad), trials=int(res.trials))
+        data[m.replace("-", "_")] = entry
+    data["warnings"] = warnings
+    if fmt != "table":
+        from .report import dumps
+
+        click.echo(dumps(data, fmt), nl=False)
+    else:
+        from .report import error_table
+
+        error_table(data, methods, _console())
+    _warn(warnings)
+    return ExitStatus.OK
+
+
+# ---------------------------------------------------------------------------------------
+# simulate: the read-out chain, sample by sample
+
+
+@main.command()
+@click.argument("spec_file", required=False, type=click.Path(dir_okay=False))
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a spec key.")
+@click.option("--adc-bits", type=click.IntRange(1, 32), help="ADC bits (default: what `solve` requires).")
+@click.option("--noise-floor", help="Noise floor to simulate (default: the spec's first).")
+@click.option("--angles", type=click.IntRange(1, 100_000), default=360, show_default=True,
+              help="Number of electrical angles over the full circle.")
+@click.option("--amplitudes", type=click.IntRange(2, 1000), default=2, show_default=True,
+              help="Number of amplitudes from A_min to A_max (log-spaced).")
+@click.option("--trials", type=click.IntRange(2, None), default=2000, show_default=True,
+              help="Independent estimates per (amplitude, angle).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--format", "fmt", type=click.Choice(["table", "json", "yaml"]), default="table", show_default=True)
+def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, trials, seed, fmt):
+    """Simulate the read-out: carriers, noise, N-bit quantiser, coherent demodulation, atan2.
+
+    Reports the achieved worst-case and RMS angle error next to the linear prediction
+    for the same design.
+    """
+    import math
+
+    from .budget import predicted_readout, quantisation_noise, solve as solve_spec
+    from .montecarlo import simulate_readout
+
+    extra = [f"noise_floor={noise_floor}"] if noise_floor else []
+    spec, source, _, _ = _load(spec_file, list(overrides) + extra, {})
+    nf = spec.noise_floor[0]
+    if adc_bits is None:
+        case = solve_spec(spec).cases[0]
+        if not case.feasible:
+            from .errors import SpecError
+
+            raise SpecError(f"the target is not reachable at {nf:g} dB (limit {case.noise_floor_required_db:.1f} dB); "
+                            "give --adc-bits to simulate anyway", file="--adc-bits")
+        adc_bits = case.adc_bits
+    g = spec.front_end.gain
+    amps = g * np.geomspace(spec.amplitude.min, spec.amplitude.max, amplitudes)
+    if spec.amplitude.min == spec.amplitude.max:
+        amps = amps[:1]
+    n = spec.reference_v * 10.0 ** (nf / 20.0)
+    fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
+    q = float(quantisation_noise(adc_bits, fs, loss, m))
+    grid = np.linspace(0.0, 2.0 * math.pi, angles, endpoint=False)
+    total = amps.size * angles * trials * m
+    progress = None
+    bar = None
+    if sys.stderr.isatty() and total > 5e6:
+        from rich.progress import Progress
+
+        bar = Progress(transient=True, console=_console(stderr=True))
+        task = bar.add_task("simulating", total=1.0)
+        bar.start()
+        progress = lambda done, tot: bar.update(task, completed=done / tot)  # noqa: E731
+    try:
+        res = simulate_readout(amps, grid, noise_v=n, correlation=spec.correlation,
+                               channel_noise_ratio=spec.channel_noise_ratio, adc_bits=adc_bits,
+                               full_scale_v=fs, samples_per_estimate=m, trials=trials, seed=seed,
+                               progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+    worst_p, rms_p = predicted_readout(amps, n, q, spec.channel_noise_ratio, spec.correlation)
+    step = 2 * fs / 2 ** (adc_bits - loss)
+    dithered = n * math.sqrt(m) >= 0.5 * step
+    rows = []
+    for i, a in enumerate(amps):
+        rows.append({
+            "amplitude_v": float(a / g),
+            "amplitude_adc_v": float(a),
+            "worst_rms_rad": float(res.rms_rad[i].max()),
+            "predicted_worst_rad": float(worst_p[i]),
+            "rms_over_angles_rad": float(res.rms_over_angles_rad[i]),
+            "predicted_rms_over_angles_rad": float(rms_p[i]),
+            "mean_spread_over_angles_rad": float(res.mean_rad[i].std()),
+            "std_over_trials_rad": float(np.sqrt(np.mean(res.std_rad[i] ** 2))),
+        })
+    warnings = []
+    if not dithered:
+        warnings.append(f"the analog noise per sample ({n * math.sqrt(m) / step:.2g} LSB) does not dither the "
+                        f"quantiser: the error is a deterministic function of the angle and LSB/sqrt(12) does not hold")
+    if res.clipped_fraction > 0:
+        warnings.append(f"{100 * res.clipped_fraction:.3g} % of the samples clipped at full scale")
+    data = {"source": source, "adc_bits": int(adc_bits), "noise_floor_db": nf, "noise_v": n,
+            "lsb_v": step, "quantisation_noise_v": q, "dithered": bool(dithered),
+            "angles": angles, "trials": trials, "seed": seed,
+            "clipped_fraction": float(res.clipped_fraction), "amplitudes": rows, "warnings": warnings}
+    if fmt != "table":
+        from .report import dumps
+
+        click.echo(dumps(data, fmt), nl=False)
+    else:
+        from .report import simulate_table
+
+        simulate_table(data, _console())
+    _warn(warnings)
     return ExitStatus.OK
 
 

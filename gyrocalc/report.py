@@ -171,3 +171,75 @@ def solution_table(sol, console) -> None:
             console.print(f"  {f}")
     if any(c.feasible and not c.dithered for c in sol.cases):
         console.print("[yellow]![/] the analog noise does not dither the quantiser (see warnings)")
+
+
+_METHOD_LABEL = {
+    "linear": "linear (13)",
+    "second-order": "second order (10)-(12), corrected",
+    "exact": "exact (3), (4)",
+    "mc": "Monte Carlo",
+    "crb": "CRB, A unknown",
+    "crb-known-amplitude": "CRB, A known",
+}
+
+
+def error_table(data: dict, methods, console) -> None:
+    """Render ``gyrocalc error`` results side by side."""
+    from rich.table import Table
+
+    inp = data["inputs"]
+    scale = max(data[m.replace("-", "_")]["rms_rad"] for m in methods)
+    unit, per = _angle_unit(scale)
+    console.print(
+        f"U1 = {format_quantity(inp['u1_v'], 'V')}, U2 = {format_quantity(inp['u2_v'], 'V')} "
+        f"(A = {format_quantity(inp['amplitude_v'], 'V')}, α = {math.degrees(inp['angle_rad']):.4g} deg); "
+        f"σ1 = {format_quantity(inp['sigma1_v'], 'V')}, σ2 = {format_quantity(inp['sigma2_v'], 'V')}, "
+        f"r = {inp['correlation']:g}")
+    t = Table(box=None, header_style="bold", pad_edge=False, padding=(0, 1))
+    t.add_column("method")
+    for col in ("mean (bias)", "std", "rms"):
+        t.add_column(f"{col}\n{unit}", justify="right")
+    t.add_column("trials", justify="right")
+    for m in methods:
+        d = data[m.replace("-", "_")]
+        cells = [_METHOD_LABEL[m]]
+        for k in ("mean", "std", "rms"):
+            v = f"{d[k + '_rad'] / per:.6g}"
+            if f"{k}_se_rad" in d:
+                v += f" ± {d[k + '_se_rad'] / per:.2g}"
+            cells.append(v)
+        cells.append(str(d.get("trials", "")))
+        t.add_row(*cells)
+    console.print(t)
+    if "mc" in methods:
+        console.print("[dim]± is one standard error of the Monte Carlo estimate[/]")
+
+
+def simulate_table(data: dict, console) -> None:
+    """Render ``gyrocalc simulate`` results: simulated against predicted, per amplitude."""
+    from rich.table import Table
+
+    rows = data["amplitudes"]
+    unit, per = _angle_unit(max(r["worst_rms_rad"] for r in rows))
+    console.print(
+        f"[dim]{data['source']}[/]\n"
+        f"{data['adc_bits']}-bit ADC, LSB {format_quantity(data['lsb_v'], 'V')}; noise floor "
+        f"{data['noise_floor_db']:g} dB = {format_quantity(data['noise_v'], 'V')} rms; "
+        f"{data['angles']} angles x {data['trials']} trials, seed {data['seed']}"
+        + ("" if data["dithered"] else "  [yellow](not dithered)[/]"))
+    t = Table(box=None, header_style="bold", pad_edge=False, padding=(0, 1))
+    t.add_column("amplitude\ninput", justify="right")
+    t.add_column(f"worst rms\nsimulated {unit}", justify="right")
+    t.add_column(f"worst\npredicted {unit}", justify="right")
+    t.add_column(f"rms over angles\nsimulated {unit}", justify="right")
+    t.add_column(f"rms over angles\npredicted {unit}", justify="right")
+    t.add_column("sim/pred", justify="right")
+    for r in rows:
+        ratio = r["rms_over_angles_rad"] / r["predicted_rms_over_angles_rad"]
+        t.add_row(format_quantity(r["amplitude_v"], "V"), f"{r['worst_rms_rad'] / per:.4g}",
+                  f"{r['predicted_worst_rad'] / per:.4g}", f"{r['rms_over_angles_rad'] / per:.4g}",
+                  f"{r['predicted_rms_over_angles_rad'] / per:.4g}",
+                  ("[green]" if abs(ratio - 1) < 0.05 else "[yellow]") + f"{ratio:.3f}[/]")
+    console.print(t)
+    if data["clipped_fraction"] > 0:
+        console.print(f"[red]clipping[/] in {100 * data['clipped_fraction']:.3g} % of samples")

@@ -1,0 +1,116 @@
+"""`gyrocalc error`, `gyrocalc simulate` and `solve --method exact` through the CLI."""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from gyrocalc.budget import exact_worst_rms, quantisation_noise, solve
+from gyrocalc.cli import main
+from gyrocalc.spec import load_spec
+
+BASELINE = str(Path(__file__).resolve().parent.parent / "configs" / "hrg-baseline.yaml")
+
+
+def run(*args):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def test_error_json_all_methods():
+    r = run("error", "--u1", "30 mV", "--u2", "1 V", "--sigma", "5 mV", "--sigma2", "8 mV", "-r", "-0.3",
+            "--method", "all", "--format", "json", "--seed", "3")
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    for m in ("linear", "second_order", "exact", "mc", "crb", "crb_known_amplitude"):
+        assert set(d[m]) >= {"mean_rad", "std_rad", "rms_rad"}
+    assert d["mc"]["trials"] >= 10_000 and d["mc"]["std_se_rad"] > 0
+    # linear std by hand: U1 = 0.03, U2 = 1, A^2 = 1.0009;
+    # (25e-6 * 1 + 64e-6 * 9e-4 - 2 (-0.3) 40e-6 * 0.03) / 1.0009^2 = 2.573e-5 -> 5.0726e-3 rad
+    assert d["linear"]["std_rad"] == pytest.approx(5.0726e-3, rel=1e-4)
+    # at s/A = 5e-3 exact and linear agree to O((s/A)^2)
+    assert d["exact"]["std_rad"] == pytest.approx(d["linear"]["std_rad"], rel=1e-3)
+    assert abs(d["mc"]["std_rad"] - d["exact"]["std_rad"]) < 4 * d["mc"]["std_se_rad"]
+
+
+def test_error_amplitude_angle_form_and_low_snr_warning():
+    r = run("error", "--amplitude", "1 V", "--angle", "30 deg", "--sigma", "3 V", "-r", "0.2",
+            "--method", "all")
+    assert r.exit_code == 0
+    assert "linear model (13) is off by" in r.stderr
+    r = run("error", "--amplitude", "1 V", "--angle", "30 deg", "--sigma", "1 mV", "--method", "linear",
+            "--format", "json")
+    d = json.loads(r.stdout)
+    assert d["inputs"]["u1_v"] == pytest.approx(0.5)
+    assert d["linear"]["std_rad"] == pytest.approx(1e-3)  # (9): s/A
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--u1", "1", "--sigma", "1"], "give either --u1 and --u2"),
+    (["--u1", "0", "--u2", "0", "--sigma", "1"], "both zero"),
+    (["--u1", "1", "--u2", "1", "--sigma", "-1"], "--sigma: must be positive"),
+    (["--u1", "1 deg", "--u2", "1", "--sigma", "1"], "--u1: 'deg' is a unit of angle"),
+    (["--u1", "1", "--u2", "1", "--sigma", "1", "-r", "1"], "--correlation: must satisfy"),
+])
+def test_error_bad_input(args, msg):
+    r = run("error", *args)
+    assert r.exit_code == 2 and msg in r.stderr and "Traceback" not in r.output
+
+
+def test_solve_exact_round_trip():
+    # a loose target where (13) is visibly off: 5 deg at 1 sigma
+    spec = load_spec(BASELINE, ["target.angle_error=5 deg", "noise_floor=[-30 dB, -40 dB]"])
+    sol = solve(spec, method="exact")
+    a = spec.front_end.gain * spec.amplitude.min
+    for c in sol.cases:
+        n = spec.reference_v * 10 ** (c.noise_floor_db / 20)
+        if not c.feasible:
+            assert exact_worst_rms(a, n, 0.0, 1.0, spec.correlation) > spec.target_sigma_rad
+            continue
+        q = float(quantisation_noise(c.adc_bits, spec.full_scale_v))
+        assert exact_worst_rms(a, n, q, 1.0, spec.correlation) <= spec.target_sigma_rad
+        q1 = float(quantisation_noise(c.adc_bits - 1, spec.full_scale_v))
+        assert exact_worst_rms(a, n, q1, 1.0, spec.correlation) > spec.target_sigma_rad
+        # the sensitivity is where the exact worst case meets the target
+        assert exact_worst_rms(a, c.sensitivity_v * spec.front_end.gain, q, 1.0, spec.correlation) == \
+            pytest.approx(spec.target_sigma_rad, rel=1e-8)
+    r = run("solve", BASELINE, "--method", "exact", "--format", "json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["method"] == "exact"
+
+
+def test_solve_exact_equals_linear_at_high_snr():
+    lin, ex = solve(load_spec(BASELINE)), solve(load_spec(BASELINE), method="exact")
+    assert ex.requirements.noise_floor_limit_db == pytest.approx(lin.requirements.noise_floor_limit_db, abs=1e-6)
+    for a, b in zip(lin.cases, ex.cases):
+        assert a.adc_bits == b.adc_bits
+
+
+def test_solve_warns_where_linear_is_off():
+    spec = load_spec(BASELINE, ["target.angle_error=20 deg", "noise_floor=-40 dB"])
+    assert any("linear model (13) is off" in w for w in solve(spec).warnings)
+
+
+def test_simulate_cli_dithered_agrees():
+    # -70 dBFS = 790 uV of analog noise, 12 bits: LSB = 1.22 mV, noise = 0.65 LSB: dithered.
+    # 36 angles x 400 trials per amplitude: the rms over angles has relative SE about
+    # 1/sqrt(2 * 14400) = 0.6 %, so 5 % is > 8 SE.
+    r = run("simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--angles", "36",
+            "--trials", "400", "--seed", "1", "--format", "json")
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["dithered"]
+    for row in d["amplitudes"]:
+        assert row["rms_over_angles_rad"] == pytest.approx(row["predicted_rms_over_angles_rad"], rel=0.05)
+
+
+def test_simulate_cli_undithered_departs():
+    # -120 dBFS = 2.5 uV against a 1.22 mV LSB: the error is set by the quantiser's
+    # staircase, a deterministic function of angle, not LSB/sqrt(12).
+    r = run("simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-120 dB", "--angles", "90",
+            "--trials", "50", "--seed", "1", "--format", "json")
+    d = json.loads(r.stdout)
+    assert not d["dithered"] and "does not dither" in r.stderr
+    lo = d["amplitudes"][0]
+    assert lo["mean_spread_over_angles_rad"] > 10 * lo["std_over_trials_rad"]
+    assert not math.isclose(lo["worst_rms_rad"], lo["predicted_worst_rad"], rel_tol=0.3)
