@@ -7,12 +7,17 @@ traceback instead.
 
 from __future__ import annotations
 
+import os
 import sys
 
-import click
-import numpy as np
+# The CLI's process is ours: skip pydantic's scan of installed distributions for
+# plugins (an entry-point search of all of site-packages, ~10-30 ms per start-up).
+os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
 
-from .errors import ExitStatus, GyrocalcError
+import click  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .errors import ExitStatus, GyrocalcError  # noqa: E402
 
 __all__ = ["main"]
 

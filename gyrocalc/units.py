@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from statistics import NormalDist
 
 from .errors import UnitError
 
@@ -213,6 +212,8 @@ def parse_level(value: object) -> Level:
         raise UnitError(f"expected 'k sigma' or a coverage probability in (0, 1), got {value!r}")
     if not (math.isfinite(p) and 0.0 < p < 1.0):
         raise UnitError(f"a coverage probability must be in (0, 1), got {value!r}")
+    from statistics import NormalDist  # only here: the statistics module is slow to import
+
     k = NormalDist().inv_cdf(0.5 + 0.5 * p)
     return Level(k=k, coverage=p, text=f"{p:g}")
 
