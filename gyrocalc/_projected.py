@@ -38,18 +38,21 @@ only for strongly anisotropic noise).
 
 Quadrature (fixed rules, vectorised over points, no loop over points):
 
-* High SNR (``kappa >= 20`` and the branch points at least 20 away in the variable
+* High SNR (``kappa >= 12`` and the branch points at least 12 away in the variable
   ``x = kappa sin(phi)``): on the front half-circle ``f_kappa(phi) dphi`` is exactly
   ``phi_N(x) Phi(sqrt(kappa^2 - x^2)) dx`` (``phi_N`` the standard normal pdf), so a
   20-point Gauss-Hermite rule in ``x`` is used. The neglected terms (back half-circle,
-  ``1 - Phi(sqrt(kappa^2 - x^2))``) are below ``exp(-150)``. This is a quadrature in
+  ``1 - Phi(sqrt(kappa^2 - x^2))`` at the nodes) are below 1e-20 of the total for
+  ``kappa >= 12``. This is a quadrature in
   the (whitened tangential) noise variable and is accurate down to ``s/A = 1e-7`` and
   beyond.
 * Otherwise: composite 10-point Gauss-Legendre in ``phi`` on the window
   ``[-W, W]`` (``W = pi`` for ``kappa < 9.5``, else ``12/kappa``, beyond which the mass
-  is below ``exp(-40)``), 12 uniform panels plus panels graded geometrically towards
-  the real parts of the branch points, with the number of graded panels chosen per
-  group of points.
+  is below ``exp(-40)``): 12 uniform panels on ``|phi| <= min(pi, 12/kappa)`` (plus 3 on
+  each remaining arc for ``12/pi <= kappa < 9.5``) and panels graded geometrically
+  (ratio 2, from ``eta/2``) towards the real parts ``+- k pi`` of the branch points at
+  distance ``eta`` from the real axis. Points are grouped by regime and number of
+  graded panels; each group is one set of array operations, in chunks.
 
 Moments are normalised by the computed zeroth moment (which is 1 to rounding; see
 :func:`_raw_moments`).
@@ -75,13 +78,15 @@ _GH_W = _GH_W / _SQRT2PI  # weights now sum to 1 (standard normal expectation)
 _GL_N = 10
 _GL_X, _GL_W = leggauss(_GL_N)
 
-_KAPPA_HI = 20.0  # high-SNR class needs kappa >= this ...
-_RS_HI = 20.0  # ... and the branch points at |x| >= this
+_KAPPA_HI = 12.0  # high-SNR class needs kappa >= this ...
+_RS_HI = 12.0  # ... and the branch points at |x| >= this
+_KAPPA_MID = 12.0 / np.pi  # below: 12 uniform panels on the full circle
 _KAPPA_FULL = 9.5  # below: integrate over the full circle
-_WIN = 12.0  # otherwise the window is |phi| <= _WIN / kappa
-_N_UNIFORM = 12  # uniform panels in the window
+_WIN = 12.0  # the weight lives in |phi| <= _WIN / kappa
+_N_UNIFORM = 12  # uniform panels in the (inner) window
+_N_OUTER = 3  # uniform panels on each outer arc, _KAPPA_MID <= kappa < _KAPPA_FULL
 _J_MAX = 60  # cap on the graded panels per side of a branch point
-_CHUNK_NODES = 2_000_000  # max nodes x points held at once
+_CHUNK_NODES = 100_000  # max nodes x points per array operation (cache-friendly)
 
 
 def _reduced_parameters(u1, u2, s1, s2, r):
@@ -106,6 +111,8 @@ def _reduced_parameters(u1, u2, s1, s2, r):
     amp = np.hypot(u1, u2)
     sa = u1 / amp  # sin(alpha0)
     ca = u2 / amp  # cos(alpha0)
+    s1 = s1 / amp  # only s/A matters; this also keeps s1 s2 clear of under/overflow
+    s2 = s2 / amp
     p = s1 * s2 * sa * ca
     # tangential variance st^2 = s1^2 ca^2 + s2^2 sa^2 - 2 r p, as a sum of non-negative
     # terms (no cancellation for r -> +-1)
@@ -114,7 +121,7 @@ def _reduced_parameters(u1, u2, s1, s2, r):
                    (s1 * ca + s2 * sa) ** 2 - 2.0 * (1.0 + r) * p)
     crt = (s1 - s2) * (s1 + s2) * sa * ca + r * s1 * s2 * (ca - sa) * (ca + sa)
     sdet = s1 * s2 * np.sqrt((1.0 - r) * (1.0 + r))
-    kappa = amp * np.sqrt(st2) / sdet
+    kappa = np.sqrt(st2) / sdet
     beta = st2 / sdet
     gamma = crt / sdet
     return kappa, beta, gamma
@@ -165,23 +172,51 @@ def _moments_gh(kappa, beta, gamma):
     return i0, i1, i2
 
 
+def _panels(kappa):
+    """Uniform breakpoints for the weight, and the widest panel. [rad]
+
+    Regimes: ``kappa < _KAPPA_MID``: 12 panels on (-pi, pi) (weight scale 1/kappa >= 0.26);
+    ``_KAPPA_MID <= kappa < _KAPPA_FULL``: 12 panels on |phi| <= 12/kappa and 3 on each
+    remaining arc; ``kappa >= _KAPPA_FULL``: 12 panels on the window |phi| <= 12/kappa.
+    All points passed in must be in the same regime.
+    """
+    n = kappa.size
+    t = np.linspace(-1.0, 1.0, _N_UNIFORM + 1)
+    if kappa[0] < _KAPPA_MID:
+        brk = np.broadcast_to(np.pi * t, (n, t.size))
+        return brk, np.full(n, 2.0 * np.pi / _N_UNIFORM), np.full(n, np.pi)
+    wc = _WIN / kappa
+    inner = wc[:, None] * t
+    hu = 2.0 * wc / _N_UNIFORM
+    if kappa[0] >= _KAPPA_FULL:
+        return inner, hu, wc
+    o = np.linspace(0.0, 1.0, _N_OUTER + 1)[1:]
+    outer = wc[:, None] + (np.pi - wc)[:, None] * o
+    brk = np.concatenate([-outer[:, ::-1], inner, outer], axis=1)
+    return brk, np.maximum(hu, (np.pi - wc) / _N_OUTER), np.full(n, np.pi)
+
+
+def _regime(kappa):
+    return np.where(kappa < _KAPPA_MID, 0, np.where(kappa < _KAPPA_FULL, 1, 2))
+
+
 def _moments_gl(kappa, beta, gamma, nj):
     """Raw moments (I0, I1, I2) by composite Gauss-Legendre in ``phi``; 1-D inputs.
 
-    ``nj`` (an int >= 0) is the number of graded breakpoints per side of each branch
-    point. Processed in chunks to bound memory.
+    All points must be in the same regime of :func:`_panels`. ``nj`` (an int >= 0) is
+    the number of graded breakpoints per side of each branch point. Processed in chunks
+    to bound memory.
     """
     npts = kappa.size
-    nbreak = _N_UNIFORM + 1 + 5 * nj
-    npan = nbreak - 1
+    nbase = _N_UNIFORM + 1 + (2 * _N_OUTER if _regime(kappa[:1])[0] == 1 else 0)
+    npan = nbase - 1 + 5 * nj
     chunk = max(1, _CHUNK_NODES // (npan * _GL_N))
     out = [np.empty(npts) for _ in range(3)]
     for lo in range(0, npts, chunk):
         sl = slice(lo, min(npts, lo + chunk))
         k, b, g = kappa[sl], beta[sl], gamma[sl]
-        win = np.where(k < _KAPPA_FULL, np.pi, np.minimum(np.pi, _WIN / k))
-        hu = 2.0 * win / _N_UNIFORM
-        brk = [-win[:, None] + hu[:, None] * np.arange(_N_UNIFORM + 1)]
+        base, _, win = _panels(k)
+        brk = [base]
         if nj > 0:
             phr, eta = _branch_points(b, g)
             # copies phr + k pi: phr and c_in lie in [-pi, pi]; c_out lies just outside
@@ -200,9 +235,23 @@ def _moments_gl(kappa, beta, gamma, nj):
         mid = 0.5 * (brk[:, 1:] + brk[:, :-1])
         half = 0.5 * (brk[:, 1:] - brk[:, :-1])
         phi = mid[:, :, None] + half[:, :, None] * _GL_X
-        w = (half[:, :, None] * _GL_W) * _weight(k[:, None, None], phi)
         sp = np.sin(phi)
-        e = np.arctan2(b[:, None, None] * sp, np.cos(phi) + g[:, None, None] * sp)
+        cp = np.cos(phi)
+        kk = k[:, None, None]
+        if k[0] < _KAPPA_FULL:
+            # |kappa cos(phi)| < 9.5: f = exp(-kappa^2/2)/(2 pi) [1 + m Phi(m)/phi(m)],
+            # Phi(m)/phi(m) = sqrt(pi/2) erfcx(-m/sqrt(2)), finite for these m
+            m = kk * cp
+            f = (np.exp(-0.5 * kk * kk) / (2.0 * np.pi)) * (
+                1.0 + m * np.sqrt(0.5 * np.pi) * erfcx(m * (-1.0 / np.sqrt(2.0))))
+        else:
+            # window inside the front half-circle: cos(phi) > 0.3
+            m = kk * cp
+            ks = kk * sp
+            f = np.exp(-0.5 * kk * kk) / (2.0 * np.pi) + m * ndtr(m) * np.exp(
+                -0.5 * ks * ks) / _SQRT2PI
+        w = (half[:, :, None] * _GL_W) * f
+        e = np.arctan2(b[:, None, None] * sp, cp + g[:, None, None] * sp)
         w = w.reshape(w.shape[0], -1)
         e = e.reshape(e.shape[0], -1)
         out[0][sl] = w.sum(axis=1)
@@ -248,10 +297,14 @@ def _raw_moments(u1, u2, s1, s2, r):
         lo = ~hi
         if lo.any():
             k, b, g = kappa[lo], beta[lo], gamma[lo]
-            win = np.where(k < _KAPPA_FULL, np.pi, np.minimum(np.pi, _WIN / k))
-            hu = 2.0 * win / _N_UNIFORM
+            reg = _regime(k)
+            hu = np.empty(k.size)
+            for j in range(3):
+                sel = reg == j
+                if sel.any():
+                    hu[sel] = _panels(k[sel][:1])[1] if j == 0 else _panels(k[sel])[1]
             _, eta = _branch_points(b, g)
-            # graded breakpoints (eta/2) 2^j, j < nj, reaching the uniform panel width
+            # graded breakpoints (eta/2) 2^j, j < nj, reaching the widest uniform panel
             with np.errstate(divide="ignore"):
                 nj = np.ceil(np.log2(np.maximum(2.0 * hu / eta, 1.0))).astype(int) + 1
             nj = np.where(eta >= 2.0 * hu, 0, np.minimum(nj, _J_MAX))
@@ -259,9 +312,10 @@ def _raw_moments(u1, u2, s1, s2, r):
             r0 = np.empty(idx.size)
             r1 = np.empty(idx.size)
             r2 = np.empty(idx.size)
-            for j in np.unique(nj):
-                sel = nj == j
-                r0[sel], r1[sel], r2[sel] = _moments_gl(k[sel], b[sel], g[sel], int(j))
+            key = nj * 3 + reg
+            for kv in np.unique(key):
+                sel = key == kv
+                r0[sel], r1[sel], r2[sel] = _moments_gl(k[sel], b[sel], g[sel], int(kv // 3))
             i0[idx], i1[idx], i2[idx] = r0, r1, r2
     return i0.reshape(shape), i1.reshape(shape), i2.reshape(shape)
 
@@ -309,6 +363,6 @@ def exact_moments(u1, u2, s1, s2, r):
     (std ``pi/sqrt(3)``).
     """
     i0, i1, i2 = _raw_moments(u1, u2, s1, s2, r)
-    mean = i1 / i0
-    var = i2 / i0 - mean * mean
-    return mean, np.maximum(var, 0.0)
+    mean = np.asarray(i1 / i0)
+    var = np.asarray(np.maximum(i2 / i0 - mean * mean, 0.0))
+    return mean, var

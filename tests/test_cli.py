@@ -32,7 +32,7 @@ def test_solve_json_keys():
     r = run("solve", BASELINE, "--format", "json")
     assert r.exit_code == 0
     d = json.loads(r.stdout)
-    assert list(d) == ["source", "requirements", "cases", "warnings"]
+    assert list(d) == ["source", "method", "requirements", "cases", "warnings"]
     for k in ("allowed_noise_v", "noise_floor_limit_db", "adc_bits_noiseless_front_end"):
         assert k in d["requirements"]
     assert len(d["cases"]) == 9
