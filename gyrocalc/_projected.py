@@ -355,9 +355,11 @@ def exact_moments(u1, u2, s1, s2, r):
     -----
     Inputs are not validated (the caller does it): ``s1, s2 > 0``, ``|r| < 1`` and
     ``(u1, u2) != (0, 0)`` are assumed. Only the ratios ``s/A`` matter. Accuracy
-    (against a 30-digit mpmath integration of the general density) is better than
-    1e-9 relative on the standard deviation, and 1e-9 of the standard deviation on the
-    mean, from ``s/A = 1e-7`` to ``s/A = 10``, ``|r| <= 0.99``, ``s2/s1`` in [0.1, 10].
+    against a 30-digit mpmath integration of the general density, over 424 cases with
+    ``s/A`` in [1e-7, 10], ``|r| <= 0.99``, ``s2/s1`` in [0.1, 10]: worst 3e-13 relative
+    on the standard deviation and 1e-13 of the standard deviation on the mean (tests
+    pin 1e-8). Strongly anisotropic noise (near-singular covariance) costs more graded
+    panels but stays accurate.
     For ``s/A -> 0`` the variance tends to the linear one ``st^2/A^2`` and the mean to
     the second-order bias; for ``s/A -> inf`` the error tends to uniform
     (std ``pi/sqrt(3)``).

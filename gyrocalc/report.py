@@ -175,7 +175,7 @@ def solution_table(sol, console) -> None:
 
 _METHOD_LABEL = {
     "linear": "linear (13)",
-    "second-order": "second order (10)-(12), corrected",
+    "second-order": "2nd order (12)*",
     "exact": "exact (3), (4)",
     "mc": "Monte Carlo",
     "crb": "CRB, A unknown",
@@ -190,29 +190,27 @@ def error_table(data: dict, methods, console) -> None:
     inp = data["inputs"]
     scale = max(data[m.replace("-", "_")]["rms_rad"] for m in methods)
     unit, per = _angle_unit(scale)
+    sig = (f"σ1 = σ2 = {format_quantity(inp['sigma1_v'], 'V')}" if inp["sigma1_v"] == inp["sigma2_v"] else
+           f"σ1 = {format_quantity(inp['sigma1_v'], 'V')}, σ2 = {format_quantity(inp['sigma2_v'], 'V')}")
     console.print(
         f"U1 = {format_quantity(inp['u1_v'], 'V')}, U2 = {format_quantity(inp['u2_v'], 'V')} "
-        f"(A = {format_quantity(inp['amplitude_v'], 'V')}, α = {math.degrees(inp['angle_rad']):.4g} deg); "
-        f"σ1 = {format_quantity(inp['sigma1_v'], 'V')}, σ2 = {format_quantity(inp['sigma2_v'], 'V')}, "
-        f"r = {inp['correlation']:g}")
+        f"(A = {format_quantity(inp['amplitude_v'], 'V')}, α = {math.degrees(inp['angle_rad']):.4g}°), "
+        f"{sig}, r = {inp['correlation']:g}")
     t = Table(box=None, header_style="bold", pad_edge=False, padding=(0, 1))
     t.add_column("method")
     for col in ("mean (bias)", "std", "rms"):
         t.add_column(f"{col}\n{unit}", justify="right")
-    t.add_column("trials", justify="right")
     for m in methods:
         d = data[m.replace("-", "_")]
-        cells = [_METHOD_LABEL[m]]
-        for k in ("mean", "std", "rms"):
-            v = f"{d[k + '_rad'] / per:.6g}"
-            if f"{k}_se_rad" in d:
-                v += f" ± {d[k + '_se_rad'] / per:.2g}"
-            cells.append(v)
-        cells.append(str(d.get("trials", "")))
-        t.add_row(*cells)
+        t.add_row(_METHOD_LABEL[m], *(f"{d[k + '_rad'] / per:.6g}" for k in ("mean", "std", "rms")))
     console.print(t)
     if "mc" in methods:
-        console.print("[dim]± is one standard error of the Monte Carlo estimate[/]")
+        d = data["mc"]
+        console.print(f"[dim]Monte Carlo: {d['trials']} trials; standard errors: mean "
+                      f"{d['mean_se_rad'] / per:.2g}, std {d['std_se_rad'] / per:.2g}, "
+                      f"rms {d['rms_se_rad'] / per:.2g} {unit}[/]")
+    if "second-order" in methods:
+        console.print("[dim]* seed (10)-(12) corrected: bias = [(s2²-s1²)/2 sin 2α - r s1 s2 cos 2α]/A²[/]")
 
 
 def simulate_table(data: dict, console) -> None:
