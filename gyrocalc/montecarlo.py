@@ -35,6 +35,8 @@ __all__ = [
     "wrap_angle",
 ]
 
+from .errormodel import wrap_angle  # noqa: E402,F401  (one wrap for the package; re-exported)
+
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
@@ -50,34 +52,6 @@ DEFAULT_BATCH = 10_000
 # --------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------
-def wrap_angle(x):
-    """Wrap an angle to the half-open interval ``(-pi, pi]``.
-
-    Parameters
-    ----------
-    x : float or array_like
-        Angle(s) [rad].
-
-    Returns
-    -------
-    float or numpy.ndarray
-        ``x + 2 pi k`` with integer ``k`` such that the result lies in
-        ``(-pi, pi]`` [rad].  Exactly ``-pi`` maps to ``+pi``.  A float is
-        returned for scalar input, an array otherwise.
-    """
-    arr = np.asarray(x, dtype=float)
-    inside = (arr > -_PI) & (arr <= _PI)
-    # values already in range are returned unchanged (bit-exact)
-    y = np.where(inside, arr, _PI - np.remainder(_PI - arr, _TWO_PI))
-    # np.remainder can round up to exactly 2*pi for tiny negative arguments,
-    # which would give -pi: move that (and anything rounding below) to +pi.
-    y = np.where(y <= -_PI, y + _TWO_PI, y)
-    y = np.where(y > _PI, y - _TWO_PI, y)
-    if y.ndim == 0:
-        return float(y)
-    return y
-
-
 def _wrap_small_inplace(d, mask):
     """Wrap ``d`` in place to ``(-pi, pi]`` assuming ``|d| <= 2 pi``.
 
