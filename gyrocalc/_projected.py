@@ -65,7 +65,7 @@ from numpy.polynomial.hermite_e import hermegauss
 from numpy.polynomial.legendre import leggauss
 from scipy.special import erfcx, ndtr
 
-__all__ = ["exact_moments"]
+__all__ = ["exact_moments", "exact_coverage"]
 
 _SQRT2PI = np.sqrt(2.0 * np.pi)
 
@@ -368,3 +368,50 @@ def exact_moments(u1, u2, s1, s2, r):
     mean = np.asarray(i1 / i0)
     var = np.asarray(np.maximum(i2 / i0 - mean * mean, 0.0))
     return mean, var
+
+
+def exact_coverage(t, u1, u2, s1, s2, r, *, panels=12):
+    """Probability that the wrapped angle error lies within +-t: P(|e| <= t). [-]
+
+    The error is an increasing map of the whitened angle phi (module docstring),
+    e(phi) = atan2(beta sin phi, cos phi + gamma sin phi), whose inverse is
+    phi(e) = atan2(sin e, beta cos e - gamma sin e); so P(|e| <= t) is the integral of
+    the isotropic density f_kappa over [phi(-t), phi(t)]. It is computed with composite
+    20-point Gauss-Legendre on that interval clipped to the window |phi| <= min(pi,
+    14/kappa) (outside it the mass is below exp(-90)), normalised by the same rule over
+    the whole window. Used for coverage-probability targets with the exact statistics.
+
+    Parameters
+    ----------
+    t : array_like
+        Half-width of the interval, 0 < t. [rad]
+    u1, u2, s1, s2, r : array_like
+        As for :func:`exact_moments`.
+
+    Returns
+    -------
+    ndarray
+        Coverage probability, broadcast shape. [-]
+    """
+    t, u1, u2, s1, s2, r = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (t, u1, u2, s1, s2, r)))
+    kappa, beta, gamma = _reduced_parameters(u1, u2, s1, s2, r)
+    tt = np.minimum(t, np.pi)
+    phi_hi = np.arctan2(np.sin(tt), beta * np.cos(tt) - gamma * np.sin(tt))
+    phi_lo = np.arctan2(-np.sin(tt), beta * np.cos(tt) + gamma * np.sin(tt))
+    with np.errstate(divide="ignore"):
+        w = np.minimum(np.pi, 14.0 / kappa)
+    x, wts = np.polynomial.legendre.leggauss(20)
+
+    def integral(lo, hi):
+        edges = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, panels + 1)
+        a, b = edges[..., :-1, None], edges[..., 1:, None]
+        phi = 0.5 * (a + b) + 0.5 * (b - a) * x
+        f = _weight(kappa[..., None, None], phi)
+        return np.sum(0.5 * (b - a) * wts * f, axis=(-1, -2))
+
+    lo = np.maximum(phi_lo, -w)
+    hi = np.minimum(phi_hi, w)
+    inside = integral(lo, np.maximum(hi, lo))
+    total = integral(-w, w)
+    p = np.where(t >= np.pi, 1.0, inside / total)
+    return np.clip(p, 0.0, 1.0)

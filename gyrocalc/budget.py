@@ -460,8 +460,33 @@ def _root_log(f, lo, hi):
     return float(np.exp(x))
 
 
+def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles=48):
+    """Worst-case (over the angle) probability that |error| <= t, exact distribution. [-]
+
+    Same noise model and angle grid as :func:`exact_worst_rms`; the probability comes
+    from the projected-normal distribution of the angle (:func:`gyrocalc._projected.exact_coverage`).
+    """
+    from ._projected import exact_coverage
+
+    n = np.asarray(noise_v, dtype=float)[..., None]
+    q = np.asarray(q_v, dtype=float)[..., None]
+    c, r = channel_noise_ratio, correlation
+    s1 = np.sqrt(n * n + q * q)
+    s2 = np.sqrt((c * n) ** 2 + q * q)
+    rho = r * c * n * n / (s1 * s2)
+    a = np.append(np.linspace(0.0, np.pi, n_angles, endpoint=False), float(worst_case_angle(1.0, c, r)))
+    p = exact_coverage(np.asarray(t_rad, dtype=float)[..., None], amplitude_v * np.sin(a), amplitude_v * np.cos(a),
+                       s1, s2, rho)
+    return p.min(axis=-1)
+
+
 def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:
-    """Redo one case with the exact worst-case RMS in place of (13)."""
+    """Redo one case with the exact statistics in place of (13).
+
+    The criterion is the exact worst-case RMS error <= sigma* (bias included), or, for
+    a target stated as a coverage probability p, the exact worst-case probability of
+    |error| <= alpha* at least p (the exact distribution's quantile instead of k sigma).
+    """
     sig = spec.target_sigma_rad
     g = spec.front_end.gain
     a_adc = g * spec.amplitude.min
@@ -469,28 +494,38 @@ def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:
     fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
     ref = spec.reference_v
     n = ref * 10.0 ** (case.noise_floor_db / 20.0)
-    worst = lambda nn, qq: float(exact_worst_rms(a_adc, nn, qq, c, r))  # noqa: E731
-    uniform = np.pi / np.sqrt(3.0)                   # RMS of a uniform angle: the most noise can do
-    if sig >= uniform * (1 - 1e-9):
-        limit = np.inf
+    coverage = spec.target.level.coverage
+    target = spec.target_electrical_rad
+    rms = lambda nn, qq: float(exact_worst_rms(a_adc, nn, qq, c, r))  # noqa: E731
+    if coverage is None:
+        excess = lambda nn, qq: rms(nn, qq) - sig  # noqa: E731  (> 0: misses the target)
+        reachable = sig < np.pi / np.sqrt(3.0) * (1 - 1e-9)   # the RMS of a uniform angle is the most
     else:
-        limit = _root_log(lambda nn: worst(nn, 0.0) - sig, lin_limit_v / 2, lin_limit_v * 2)
+        excess = lambda nn, qq: coverage - float(  # noqa: E731
+            exact_worst_coverage(target, a_adc, nn, qq, c, r))
+        reachable = target < np.pi
+    limit = _root_log(lambda nn: excess(nn, 0.0), lin_limit_v / 2, lin_limit_v * 2) if reachable else np.inf
     limit_db = 20 * np.log10(limit / ref) if np.isfinite(limit) else np.inf
-    if not (worst(n, 0.0) < sig):
+    if not excess(n, 0.0) < 0:
         return replace(case, feasible=False, adc_bits=None, ideal_snr_db=None, lsb_v=None,
                        quantisation_noise_v=None, sensitivity_v=None, sensitivity_v_per_sqrt_hz=None,
                        noise_floor_required_db=float(limit_db), margin_db=float(limit_db - case.noise_floor_db),
                        achieved_sigma_rad=None, achieved_angle_error_rad=None,
-                       floor_sigma_rad=worst(n, 0.0), dithered=False), float(limit)
+                       floor_sigma_rad=rms(n, 0.0), dithered=False), float(limit)
     bits = case.adc_bits if case.adc_bits is not None else int(np.floor(loss)) + 1
     qn = lambda b: float(quantisation_noise(b, fs, loss, m))  # noqa: E731
-    while bits > np.floor(loss) + 1 and worst(n, qn(bits - 1)) <= sig:
+    while bits > np.floor(loss) + 1 and excess(n, qn(bits - 1)) <= 0:
         bits -= 1
-    while worst(n, qn(bits)) > sig:
+    while excess(n, qn(bits)) > 0:
         bits += 1
     q = qn(bits)
-    n_max = _root_log(lambda nn: worst(nn, q) - sig, max(n, 1e-300), limit)
-    achieved = worst(n, q)
+    n_max = _root_log(lambda nn: excess(nn, q), max(n, 1e-300), limit)
+    achieved = rms(n, q)
+    if coverage is None:
+        achieved_at_level = spec.target.level.k * achieved
+    else:  # the exact quantile: the half-width that holds the error with probability p
+        achieved_at_level = _root_log(
+            lambda t: coverage - float(exact_worst_coverage(t, a_adc, n, q, c, r)), target / 2, target * 2)
     bw = spec.front_end.bandwidth
     req_db = 20 * np.log10(n_max / ref)
     step = float(lsb(bits, fs, loss))
@@ -499,8 +534,8 @@ def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:
         quantisation_noise_v=q, sensitivity_v=n_max / g,
         sensitivity_v_per_sqrt_hz=None if bw is None else n_max / g / np.sqrt(bw),
         noise_floor_required_db=float(req_db), margin_db=float(req_db - case.noise_floor_db),
-        achieved_sigma_rad=achieved, achieved_angle_error_rad=spec.target.level.k * achieved,
-        floor_sigma_rad=worst(n, 0.0), dithered=bool(n * np.sqrt(m) >= 0.5 * step)), float(limit)
+        achieved_sigma_rad=achieved, achieved_angle_error_rad=achieved_at_level,
+        floor_sigma_rad=rms(n, 0.0), dithered=bool(n * np.sqrt(m) >= 0.5 * step)), float(limit)
 
 
 def linear_model_departure(spec, case: Case) -> float | None:

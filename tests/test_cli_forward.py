@@ -114,3 +114,25 @@ def test_simulate_cli_undithered_departs():
     lo = d["amplitudes"][0]
     assert lo["mean_spread_over_angles_rad"] > 10 * lo["std_over_trials_rad"]
     assert not math.isclose(lo["worst_rms_rad"], lo["predicted_worst_rad"], rel_tol=0.3)
+
+
+def test_solve_exact_coverage_target_uses_the_exact_quantile():
+    # 20 deg of rotation at 99.73 % coverage -> 11.08 deg electrical; at -40 dBFS the
+    # worst-case s/A is ~0.04, where the error is visibly non-Gaussian
+    from gyrocalc.budget import exact_worst_coverage
+
+    spec = load_spec(str(Path(BASELINE).parent / "hrg-rotation.yaml"),
+                     ["target.angle_error=20 deg", "target.level=0.9973", "noise_floor=-40 dB"])
+    (c,) = solve(spec, method="exact").cases
+    assert c.feasible
+    a = spec.front_end.gain * spec.amplitude.min
+    n = spec.reference_v * 10 ** (-40 / 20)
+    fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
+    q = float(quantisation_noise(c.adc_bits, fs, loss, m))
+    q1 = float(quantisation_noise(c.adc_bits - 1, fs, loss, m))
+    t = spec.target_electrical_rad
+    assert exact_worst_coverage(t, a, n, q, 1.0, spec.correlation) >= 0.9973
+    assert exact_worst_coverage(t, a, n, q1, 1.0, spec.correlation) < 0.9973
+    # the achieved error is the exact 99.73 % quantile: coverage exactly 0.9973 there
+    assert exact_worst_coverage(c.achieved_angle_error_rad, a, n, q, 1.0, spec.correlation) == \
+        pytest.approx(0.9973, abs=1e-9)

@@ -359,3 +359,43 @@ def test_symmetries(alpha0, log_sa, log_q, r):
     for mm, vv in ((m1, v1), (m2, v2)):
         assert abs(float(mm) + float(m)) < 1e-9 * sd
         assert math.sqrt(float(vv)) == pytest.approx(sd, rel=1e-9)
+
+
+# ---------------------------------------------------------------- coverage (the exact CDF)
+def test_exact_coverage_high_snr_is_gaussian():
+    from gyrocalc._projected import exact_coverage
+
+    # s/A = 1e-4: e ~ N(0, s/A) to O(s/A); P(|e| <= k sigma) = erf(k / sqrt 2)
+    # = 0.682689492, 0.954499736, 0.997300204 (normal tables)
+    for k, p in [(1, 0.682689492), (2, 0.954499736), (3, 0.997300204)]:
+        assert exact_coverage(k * 1e-4, math.sin(0.3), math.cos(0.3), 1e-4, 1e-4, 0.0) == pytest.approx(p, abs=1e-8)
+
+
+def test_exact_coverage_against_direct_quadrature_and_monte_carlo():
+    from scipy.integrate import quad
+    from scipy.stats import norm
+
+    from gyrocalc._projected import exact_coverage
+
+    u1, u2, s1, s2, r = 0.3, 1.0, 0.5, 0.8, 0.4
+    S = np.array([[s1 * s1, r * s1 * s2], [r * s1 * s2, s2 * s2]])
+    Si, mu, a0 = np.linalg.inv(S), np.array([u1, u2]), math.atan2(u1, u2)
+    c, det = mu @ Si @ mu, np.linalg.det(S)
+
+    def f(e):  # general projected-normal density of the angle (Wang & Gelfand 2013), in e
+        u = np.array([math.sin(a0 + e), math.cos(a0 + e)])
+        a, b = u @ Si @ u, u @ Si @ mu
+        m = b / math.sqrt(a)
+        return math.exp(-c / 2) / (2 * math.pi * math.sqrt(det) * a) * (1 + m * norm.cdf(m) / norm.pdf(m))
+
+    rng = np.random.default_rng(12345)
+    n = 1_000_000
+    z1, z2 = rng.standard_normal(n), rng.standard_normal(n)
+    e = np.arctan2(u1 + s1 * z1, u2 + s2 * (r * z1 + math.sqrt(1 - r * r) * z2)) - a0
+    e = (e + np.pi) % (2 * np.pi) - np.pi
+    for t in (0.1, 0.5, 1.0, 3.0):
+        p = exact_coverage(t, u1, u2, s1, s2, r)
+        assert p == pytest.approx(quad(f, -t, t, epsabs=1e-13)[0], abs=1e-12)
+        mc = np.mean(np.abs(e) <= t)
+        assert abs(p - mc) < 4 * math.sqrt(mc * (1 - mc) / n)
+    assert exact_coverage(math.pi, u1, u2, s1, s2, r) == 1.0
