@@ -208,7 +208,7 @@ def solve(spec_file, overrides, method, fmt, output, **flags):
     return ExitStatus.OK
 
 
-@main.command()
+@main.command(short_help="Print the JSON Schema of spec files.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
               help="Write the schema to this file instead of stdout.")
 def schema(output):
@@ -237,7 +237,7 @@ def _quantity(flag: str, value, kind: str) -> float:
         raise SpecError(str(exc), file=flag) from None
 
 
-@main.command()
+@main.command(short_help="Angle error (bias, std, RMS) of noisy envelopes by each method.")
 @click.option("--u1", help="Noiseless envelope of channel 1, e.g. '30 mV' (with --u2).")
 @click.option("--u2", help="Noiseless envelope of channel 2, e.g. '1 V'.")
 @click.option("--amplitude", "amplitude", help="Envelope amplitude A (with --angle) instead of --u1/--u2.")
@@ -321,7 +321,7 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
 # simulate: the read-out chain, sample by sample
 
 
-@main.command()
+@main.command(short_help="Simulate the read-out chain sample by sample.")
 @click.argument("spec_file", required=False, type=click.Path(dir_okay=False))
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a spec key.")
 @click.option("--adc-bits", type=click.IntRange(1, 32), help="ADC bits (default: what `solve` requires).")
