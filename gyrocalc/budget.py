@@ -112,6 +112,17 @@ def budget_arrays(*, sigma_target_rad, amplitude_min_v, noise_floor_db, referenc
         and ``adc_bits_noiseless_front_end``; ``adc_bits`` and the quantities that
         depend on it are NaN where infeasible.
     """
+    # extreme but valid inputs (a 1e300 V full scale) may overflow to inf: such results
+    # come out as "no finite answer" (None in JSON), never as a warning
+    with np.errstate(all="ignore"):
+        return _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_v, correlation,
+                              channel_noise_ratio, full_scale_v, enob_loss, samples_per_estimate, gain,
+                              bandwidth_hz, level_k, reference_scales_with_amplitude)
+
+
+def _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_v, correlation,
+                   channel_noise_ratio, full_scale_v, enob_loss, samples_per_estimate, gain,
+                   bandwidth_hz, level_k, reference_scales_with_amplitude):
     sig = np.asarray(sigma_target_rad, dtype=float)
     g = np.asarray(gain, dtype=float)
     a_adc = g * np.asarray(amplitude_min_v, dtype=float)
@@ -242,8 +253,8 @@ class Requirements:
         Allowed total noise per channel at the ADC input, sigma_tot*. [V rms]
     noise_floor_limit_db : float
         Noise floor above which no ADC resolution meets the target. [dB]
-    adc_bits_noiseless_front_end : int
-        Bits needed if the front end added no noise. [bit]
+    adc_bits_noiseless_front_end : int or None
+        Bits needed if the front end added no noise (None if no finite number). [bit]
     """
 
     target_angle_error_rad: float
@@ -258,7 +269,7 @@ class Requirements:
     reference_v: float
     allowed_noise_v: float
     noise_floor_limit_db: float
-    adc_bits_noiseless_front_end: int
+    adc_bits_noiseless_front_end: int | None
 
 
 @dataclass(frozen=True)
@@ -370,7 +381,7 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
         reference_v=spec.reference_v,
         allowed_noise_v=float(first["allowed_noise_v"]),
         noise_floor_limit_db=float(first["noise_floor_limit_db"]),
-        adc_bits_noiseless_front_end=int(first["adc_bits_noiseless_front_end"]),
+        adc_bits_noiseless_front_end=_scalar("adc_bits", first["adc_bits_noiseless_front_end"], True),
     )
     warnings = []
     if method == "exact":
@@ -433,15 +444,24 @@ def exact_worst_rms(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation,
     """
     from .errormodel import angle_error
 
+    res = angle_error(*_angle_grid(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles),
+                      method="exact")
+    return res.rms_rad.max(axis=-1)
+
+
+def _angle_grid(amplitude_v, noise_v, q_v, c, r, n_angles):
+    """(u1, u2, s1, s2, rho) over angles in [0, pi) plus the linear worst angle (last axis).
+
+    Totals per channel: s1^2 = n^2 + q^2, s2^2 = c^2 n^2 + q^2, correlation
+    r c n^2 / (s1 s2) (quantisation independent between the channels).
+    """
     n = np.asarray(noise_v, dtype=float)[..., None]
     q = np.asarray(q_v, dtype=float)[..., None]
-    c, r = channel_noise_ratio, correlation
     s1 = np.sqrt(n * n + q * q)
     s2 = np.sqrt((c * n) ** 2 + q * q)
     rho = r * c * n * n / (s1 * s2)
     a = np.append(np.linspace(0.0, np.pi, n_angles, endpoint=False), float(worst_case_angle(1.0, c, r)))
-    res = angle_error(amplitude_v * np.sin(a), amplitude_v * np.cos(a), s1, s2, rho, method="exact")
-    return res.rms_rad.max(axis=-1)
+    return amplitude_v * np.sin(a), amplitude_v * np.cos(a), s1, s2, rho
 
 
 def _root_log(f, lo, hi):
@@ -468,16 +488,8 @@ def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, 
     """
     from ._projected import exact_coverage
 
-    n = np.asarray(noise_v, dtype=float)[..., None]
-    q = np.asarray(q_v, dtype=float)[..., None]
-    c, r = channel_noise_ratio, correlation
-    s1 = np.sqrt(n * n + q * q)
-    s2 = np.sqrt((c * n) ** 2 + q * q)
-    rho = r * c * n * n / (s1 * s2)
-    a = np.append(np.linspace(0.0, np.pi, n_angles, endpoint=False), float(worst_case_angle(1.0, c, r)))
-    p = exact_coverage(np.asarray(t_rad, dtype=float)[..., None], amplitude_v * np.sin(a), amplitude_v * np.cos(a),
-                       s1, s2, rho)
-    return p.min(axis=-1)
+    grid = _angle_grid(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles)
+    return exact_coverage(np.asarray(t_rad, dtype=float)[..., None], *grid).min(axis=-1)
 
 
 def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:

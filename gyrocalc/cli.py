@@ -92,6 +92,8 @@ def _warn(messages) -> None:
 
 _FORMAT = click.option("--format", "fmt", type=click.Choice(["table", "json", "yaml", "csv"]),
                        default="table", show_default=True, help="Output format.")
+_SET = click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+                    help="Override a key, e.g. --set correlation=0.5 or --set design.adc_bits=16 (repeatable).")
 _OUTPUT = click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
                        help="Write to this file (atomically) instead of stdout.")
 
@@ -170,8 +172,7 @@ def _load(spec_file, overrides, flags: dict, extra_blocks=()):
 
 @main.command()
 @click.argument("spec_file", required=False, type=click.Path(dir_okay=False))
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
-              help="Override a spec key, e.g. --set correlation=0.5 (repeatable).")
+@_SET
 @_query_options
 @click.option("--method", type=click.Choice(["linear", "exact"]), default="linear", show_default=True,
               help="Invert the linear model (13) or the exact statistics (3), (4).")
@@ -323,7 +324,7 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
 
 @main.command(short_help="Simulate the read-out chain sample by sample.")
 @click.argument("spec_file", required=False, type=click.Path(dir_okay=False))
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a spec key.")
+@_SET
 @click.option("--adc-bits", type=click.IntRange(1, 32), help="ADC bits (default: what `solve` requires).")
 @click.option("--noise-floor", help="Noise floor to simulate (default: the spec's first).")
 @click.option("--angles", type=click.IntRange(1, 100_000), default=360, show_default=True,
@@ -417,6 +418,158 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
         simulate_table(data, _console())
     _warn(warnings)
     return ExitStatus.OK
+
+
+# ---------------------------------------------------------------------------------------
+# sweep and check: batch sweeps and CI design checks
+
+_PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+# progress bar only for sweeps of more than this many points (and only on a terminal)
+_PROGRESS_MIN_POINTS = 200_000
+
+
+def _check_parent(path, option: str) -> None:
+    """An output file's folder must exist (checked before any work)."""
+    from pathlib import Path
+
+    from .errors import GyrocalcError
+
+    if path and not Path(path).resolve().parent.is_dir():
+        raise GyrocalcError(f"{option} {path}: no such folder {str(Path(path).parent)!r}")
+
+
+def _require_matplotlib():
+    from .errors import GyrocalcError
+
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise GyrocalcError('--plot needs matplotlib: pip install "gyrocalc[plot]"') from None
+
+
+# ---------------------------------------------------------------------------------------
+# sweep
+
+
+@main.command()
+@click.argument("sweep_file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
+              help="Write the rows to this file (atomically) instead of stdout.")
+@click.option("--format", "fmt", type=click.Choice(["csv", "jsonl"]), default="csv", show_default=True,
+              help="Row format: CSV with a header, or one JSON object per line.")
+@click.option("--plot", "plot_file", type=click.Path(dir_okay=False, writable=True),
+              help="Also draw ADC bits and sensitivity against the first swept key (.png, .svg, .pdf).")
+@_SET
+def sweep(sweep_file, output, fmt, plot_file, overrides):
+    """Solve a spec over a grid (or zip) of swept keys: one row per point.
+
+    SWEEP_FILE is a spec plus a `sweep:` block mapping dotted spec keys to a list or a
+    range ({from, to, step} or {from, to, num, scale: log}); `mode: zip` pairs equal-
+    length lists instead of taking their cartesian product. Rows are the swept inputs,
+    then the columns of a `gyrocalc solve` case.
+    """
+    from .errors import GyrocalcError
+    from .sweep import CHUNK_SIZE, csv_header, format_chunk, load_sweep
+
+    _check_parent(output, "-o")
+    _check_parent(plot_file, "--plot")
+    if plot_file:
+        from pathlib import Path
+
+        if Path(plot_file).suffix.lower() not in _PLOT_SUFFIXES:
+            raise GyrocalcError(f"--plot {plot_file}: expected a .png, .svg or .pdf file name")
+        _require_matplotlib()
+    sw = load_sweep(sweep_file, overrides)
+    columns = sw.columns
+    stats = {"feasible": 0, "undithered": 0}
+
+    def write(fh, progress=None):
+        if fmt == "csv":
+            fh.write(csv_header(columns))
+        for cols in sw.chunks(CHUNK_SIZE):
+            feasible = cols["feasible"]
+            stats["feasible"] += int(feasible.sum())
+            stats["undithered"] += int((feasible & ~cols["dithered"]).sum())
+            fh.write(format_chunk(cols, columns, fmt))
+            if progress is not None:
+                progress(len(feasible))
+
+    show = sys.stderr.isatty() and sw.size > _PROGRESS_MIN_POINTS
+    if show:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        with Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed:,}/{task.total:,}"),
+                      TimeRemainingColumn(), console=_console(stderr=True), transient=True) as bar:
+            task = bar.add_task("sweep", total=sw.size)
+            _write_rows(output, lambda fh: write(fh, lambda k: bar.advance(task, k)))
+    else:
+        _write_rows(output, write)
+    if plot_file:
+        from .report import plot_sweep
+
+        plot_sweep(sw, plot_file)
+    msgs = []
+    if stats["feasible"] < sw.size:
+        msgs.append(f"{sw.size - stats['feasible']} of {sw.size} points are infeasible "
+                    "(no ADC resolution meets the target; adc_bits is empty)")
+    if stats["undithered"]:
+        msgs.append(f"{stats['undithered']} feasible points do not dither the quantiser (dithered = false); "
+                    "check them with `gyrocalc simulate`")
+    _warn(msgs)
+    return ExitStatus.OK
+
+
+def _write_rows(output, writer):
+    if output:
+        from .report import write_atomic
+
+        write_atomic(output, writer=writer)
+    else:
+        writer(click.get_text_stream("stdout"))
+
+
+# ---------------------------------------------------------------------------------------
+# check
+
+
+@main.command()
+@click.argument("design_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["table", "json"]), default="table", show_default=True,
+              help="Report format.")
+@click.option("--junit-xml", "junit", type=click.Path(dir_okay=False, writable=True),
+              help="Also write a JUnit XML report (one test case per check per file).")
+@_SET
+def check(design_files, fmt, junit, overrides):
+    """Check chosen designs against their specs (exit 0 all pass, 1 any fails, 2 bad input).
+
+    Each DESIGN_FILE is a spec plus a `design:` block (adc_bits, noise_floor or
+    noise_density, optionally gain, full_scale, margin). The checks: worst-case angle
+    error within the target (less the margin), no clipping at the largest amplitude,
+    the quantiser dithered, the linear model valid.
+    """
+    from .checks import check_design, load_design
+
+    _check_parent(junit, "--junit-xml")
+    reports = []
+    for path in design_files:
+        spec, design = load_design(path, overrides)
+        reports.append(check_design(spec, design, source=str(path)))
+    if junit:
+        from .report import write_atomic
+
+        from .report import junit_xml
+
+        write_atomic(junit, junit_xml(reports))
+    if fmt == "json":
+        from .report import dumps
+
+        data = {"passed": all(r.passed for r in reports), "designs": [r.as_dict() for r in reports]}
+        _emit(dumps(data, "json"), None)
+    else:
+        from .report import check_table
+
+        check_table(reports, _console())
+    return ExitStatus.OK if all(r.passed for r in reports) else ExitStatus.CHECK_FAILED
 
 
 if __name__ == "__main__":  # pragma: no cover

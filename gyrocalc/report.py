@@ -73,21 +73,25 @@ def rows_to_csv(rows, keys) -> str:
     return buf.getvalue()
 
 
-def write_atomic(path: str | Path, text: str | None = None, *, writer=None) -> None:
+def write_atomic(path: str | Path, text: str | None = None, *, writer=None, binary: bool = False) -> None:
     """Write a file through a temporary name in the same folder, renamed when complete.
 
-    Give either ``text`` or ``writer``, a callable taking the open text file. On any
-    exception (including KeyboardInterrupt) the temporary file is removed and the
-    target is left untouched.
+    Give either ``text`` or ``writer``, a callable taking the open file (text, or
+    bytes when ``binary``). On any exception (including KeyboardInterrupt) the
+    temporary file is removed and the target is left untouched.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+        with (os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")) as fh:
             if writer is not None:
                 writer(fh)
             else:
                 fh.write(text)
+        # mkstemp creates the file 0600; give it the permissions a plain open() would
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -241,3 +245,227 @@ def simulate_table(data: dict, console) -> None:
     console.print(t)
     if data["clipped_fraction"] > 0:
         console.print(f"[red]clipping[/] in {100 * data['clipped_fraction']:.3g} % of samples")
+
+
+# ---------------------------------------------------------------------------------------
+# sweep plot, check table, JUnit XML
+
+
+def _fmt_value(value: float, unit: str) -> str:
+    from .units import format_angle, format_quantity
+
+    if unit == "rad":
+        return format_angle(value)
+    if unit == "%":
+        return f"{value:.3g} %"
+    return format_quantity(value, unit)
+
+
+def check_table(reports, console) -> None:
+    """Render design reports on a rich console: one row per check."""
+    from rich.table import Table
+
+    from .report import fmt_db
+
+    for rep in reports:
+        status = "[bold green]PASS[/]" if rep.passed else "[bold red]FAIL[/]"
+        console.print(f"{status} {rep.source}")
+        t = Table(box=None, header_style="bold", pad_edge=False, padding=(0, 1))
+        for col, just in (("check", "left"), ("", "left"), ("value", "right"), ("limit", "right"),
+                          ("margin", "right")):
+            t.add_column(col, justify=just)
+        for c in rep.checks:
+            mark = "[green]✓[/]" if c.passed else "[red]✗[/]"
+            t.add_row(c.name, mark, _fmt_value(c.value, c.unit), _fmt_value(c.limit, c.unit),
+                      fmt_db(c.margin_db))
+        console.print(t)
+        for c in rep.checks:
+            if not c.passed or (c.name == "angle_error" and rep.method != "linear"):
+                console.print(f"  [red]✗[/] {c.name}: {c.message}" if not c.passed else f"  {c.name}: {c.message}",
+                              soft_wrap=True)
+    failed = sum(not r.passed for r in reports)
+    if len(reports) > 1:
+        console.print(f"{len(reports) - failed} of {len(reports)} designs pass")
+
+
+def junit_xml(reports) -> str:
+    """JUnit XML: one ``testsuite`` per design file, one ``testcase`` per check.
+
+    A failed check is a ``failure`` element whose message holds the value, limit and
+    margin; GitLab, Jenkins and GitHub test reporters read this format.
+    """
+    import xml.etree.ElementTree as ET
+
+    total = sum(len(r.checks) for r in reports)
+    failures = sum(not c.passed for r in reports for c in r.checks)
+    root = ET.Element("testsuites", name="gyrocalc check", tests=str(total), failures=str(failures),
+                      errors="0", time="0")
+    from pathlib import Path
+
+    for rep in reports:
+        stem = Path(rep.source).stem.replace(".", "_")
+        suite = ET.SubElement(root, "testsuite", name=rep.source, tests=str(len(rep.checks)),
+                              failures=str(sum(not c.passed for c in rep.checks)), errors="0",
+                              skipped="0", time="0")
+        for c in rep.checks:
+            case = ET.SubElement(suite, "testcase", classname=f"gyrocalc.check.{stem}", name=c.name,
+                                 time="0", file=rep.source)
+            numbers = (f"value {c.value:.6g} {c.unit}, limit {c.limit:.6g} {c.unit}, "
+                       f"margin {c.margin_db:+.2f} dB")
+            if c.passed:
+                ET.SubElement(case, "system-out").text = f"{numbers}: {c.message}"
+            else:
+                fail = ET.SubElement(case, "failure", message=f"{c.name} failed: {numbers}", type="CheckFailed")
+                fail.text = c.message
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+_MAX_CURVES = 8
+
+
+def _axis_scale(axis):
+    """(label unit, divisor) for showing an axis' values."""
+    import numpy as np
+
+    v = np.abs(np.asarray(axis.values))
+    top = v.max() if v.size else 1.0
+    if axis.kind == "voltage":
+        return ("mV", 1e-3) if top < 1 else ("V", 1.0)
+    if axis.kind == "angle":
+        deg = np.degrees(top)
+        return ("deg", np.pi / 180) if deg >= 0.1 else ("arcsec", np.pi / 180 / 3600)
+    if axis.kind == "frequency":
+        return ("Hz", 1.0) if top < 1e3 else ("kHz", 1e3)
+    if axis.kind == "level":
+        return ("dB", 1.0)
+    return ("", 1.0)
+
+
+def _axis_label(axis, spec) -> str:
+    from .report import DB_LABEL
+
+    unit, _ = _axis_scale(axis)
+    if axis.kind == "level":
+        unit = DB_LABEL[spec.noise_reference]
+    return f"{axis.key} [{unit}]" if unit else axis.key
+
+
+def plot_sweep(sw, path) -> None:
+    """Draw ADC bits (top) and input-stage sensitivity (bottom) against the first swept key,
+    one curve per value of the second (at most 8, evenly picked), the other keys at their
+    first value; infeasible points are marked ✗ along the top of the bits panel. Written
+    atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    x_axis = sw.axes[0]
+    xs = np.asarray(x_axis.values)
+    if sw.mode == "grid" and len(sw.axes) > 1:
+        c_axis = sw.axes[1]
+        n2 = len(c_axis.values)
+        picks = np.unique(np.round(np.linspace(0, n2 - 1, min(n2, _MAX_CURVES))).astype(int))
+        idx = []
+        for j in picks:
+            sub = [np.arange(len(xs)), np.full(len(xs), j)] + [np.zeros(len(xs), int) for _ in sw.axes[2:]]
+            idx.append(np.ravel_multi_index(sub, sw.shape))
+        curves = [(c_axis, c_axis.values[j], ix) for j, ix in zip(picks, idx)]
+    else:
+        c_axis = None
+        curves = [(None, None, np.arange(sw.size))]       # zip: the points in order
+        if sw.mode == "grid":
+            rest = [np.arange(len(xs))] + [np.zeros(len(xs), int) for _ in sw.axes[1:]]
+            curves = [(None, None, np.ravel_multi_index(rest, sw.shape))]
+    xunit, xdiv = _axis_scale(x_axis)
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 6.5), constrained_layout=True)
+    colors = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(curves)))
+    all_bits = []
+    rows_per_curve = []
+    for (_, _, ix) in curves:
+        rows = sw.evaluate(inputs=_inputs_at(sw, ix))
+        rows_per_curve.append(rows)
+        all_bits.append(rows["adc_bits"])
+    finite_bits = np.concatenate([b[np.isfinite(b)] for b in all_bits]) if all_bits else np.array([])
+    top = (finite_bits.max() if finite_bits.size else 16) + 1.5
+    sunit, sdiv = "µV", 1e-6
+    sens_all = np.concatenate([r["sensitivity_v"] for r in rows_per_curve])
+    sens_all = sens_all[np.isfinite(sens_all)]
+    if sens_all.size and sens_all.max() < 1e-6:
+        sunit, sdiv = "nV", 1e-9
+    elif sens_all.size and sens_all.min() >= 1e-3:
+        sunit, sdiv = "mV", 1e-3
+    from matplotlib.lines import Line2D
+
+    any_undith = any_bad = False
+    for i, ((cax, cval, ix), rows, color) in enumerate(zip(curves, rows_per_curve, colors)):
+        x = np.asarray(rows[x_axis.column]) / xdiv
+        label = None
+        if cax is not None:
+            cu, cd = _axis_scale(cax)
+            label = f"{cval / cd:.4g} {cu}".strip()
+        bits = rows["adc_bits"]
+        ax1.plot(x, bits, drawstyle="steps-mid", color=color, label=label, lw=1.6)
+        undith = rows["feasible"] & ~rows["dithered"]
+        if undith.any():
+            any_undith = True
+            ax1.plot(x[undith], bits[undith], "o", mfc="none", color=color, ms=4)
+        ax2.plot(x, rows["sensitivity_v"] / sdiv, color=color, lw=1.6)
+        bad = ~rows["feasible"]
+        if bad.any():
+            any_bad = True       # one row of markers per curve along the top of the panel
+            ax1.plot(x[bad], np.full(bad.sum(), top - 0.35 - 0.3 * i), "x", color=color, ms=3.5, mew=1)
+    top += 0.3 * max(0, len(curves) - 3)
+    all_bad = np.logical_and.reduce([~r["feasible"] for r in rows_per_curve])
+    if all_bad.any():
+        x = np.asarray(rows_per_curve[0][x_axis.column]) / xdiv
+        half = np.abs(np.diff(x)).min() / 2 if x.size > 1 else 0.5
+        for a in (ax1, ax2):
+            for xi in x[all_bad]:
+                a.axvspan(xi - half, xi + half, color="0.88", lw=0, zorder=0)
+    ax1.set_ylim(bottom=max(0, (finite_bits.min() if finite_bits.size else 0) - 1.5), top=top)
+    ax1.set_ylabel("required ADC resolution [bits]")
+    ax1.grid(True, alpha=0.3)
+    sens = sens_all / sdiv
+    if sens.size and sens.max() > 10 * sens.min():
+        ax2.set_yscale("log")
+    ax2.set_ylabel(f"input-stage sensitivity [{sunit} rms, input]")
+    ax2.grid(True, which="both", alpha=0.3)
+    ax2.set_xlabel(_axis_label(x_axis, sw.spec))
+    if x_axis.log:
+        ax2.set_xscale("log")
+    handles, labels = ax1.get_legend_handles_labels()
+    if any_bad:
+        handles.append(Line2D([], [], ls="none", marker="x", color="0.3", ms=4))
+        labels.append("infeasible (no ADC meets the target)")
+        if all_bad.any():
+            handles.append(plt.Rectangle((0, 0), 1, 1, color="0.88"))
+            labels.append("infeasible for every curve")
+    if any_undith:
+        handles.append(Line2D([], [], ls="none", marker="o", mfc="none", color="0.3", ms=4))
+        labels.append("not dithered (check with gyrocalc simulate)")
+    if handles:
+        title = _axis_label(c_axis, sw.spec) if c_axis is not None else None
+        fig.legend(handles, labels, fontsize=8, title=title, title_fontsize=8, loc="outside right upper")
+    fixed = [a for a in sw.axes[2:]] if c_axis is not None else list(sw.axes[1:])
+    note = ", ".join(f"{a.key} = {a.values[0] / _axis_scale(a)[1]:.4g} {_axis_scale(a)[0]}".strip() for a in fixed)
+    title = f"{Path(sw.source).name}: ADC bits and sensitivity" + (f" ({note})" if note and sw.mode == "grid" else "")
+    ax1.set_title(title, fontsize=10)
+    try:
+        write_atomic(path, writer=lambda fh: fig.savefig(fh, dpi=130, format=Path(path).suffix.lstrip(".").lower()),
+                     binary=True)
+    finally:
+        plt.close(fig)
+
+
+def _inputs_at(sw, ix):
+    """Swept values at flat point indices ``ix``."""
+    import numpy as np
+
+    ix = np.asarray(ix)
+    if sw.mode == "zip":
+        return {a.key: np.asarray(a.values)[ix] for a in sw.axes}
+    sub = np.unravel_index(ix, sw.shape)
+    return {a.key: np.asarray(a.values)[i] for a, i in zip(sw.axes, sub)}

@@ -237,7 +237,9 @@ NoiseReference = Annotated[str, BeforeValidator(_noise_reference),
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
+    # defer_build: the validators are built once, for Spec, at the first validation,
+    # instead of once per model at import (~40 ms of start-up)
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True, defer_build=True)
 
 
 class Target(_Strict):
@@ -249,12 +251,26 @@ class Target(_Strict):
         default="electrical",
         description="electrical: the seed's alpha; rotation: the case rotation psi, alpha = n K psi")
 
+    @model_validator(mode="after")
+    def _below_half_turn(self):
+        if self.angle_error >= math.pi:
+            raise KeyedValueError("angle_error", f"must be below 180 deg (any angle is within 180 deg), "
+                                  f"got {math.degrees(self.angle_error):g} deg")
+        return self
+
 
 class Sensor(_Strict):
     """Resonator data used to convert a rotation-angle target (DESIGN.md section 1)."""
 
     mode_number: PositiveInt = 2
-    angular_gain: PositiveNumber = Field(default=0.277, description="Bryan's angular gain K")
+    angular_gain: PositiveNumber = Field(default=0.277, description="Bryan's angular gain K, 0 < K <= 1")
+
+    @model_validator(mode="after")
+    def _bryan_factor(self):
+        if self.angular_gain > 1:
+            raise KeyedValueError("angular_gain", f"Bryan's factor is at most 1 (0.277 for a hemisphere at n = 2), "
+                                  f"got {self.angular_gain:g}")
+        return self
 
 
 class Amplitude(_Strict):
@@ -303,6 +319,9 @@ class Spec(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
+        if self.target_electrical_rad >= math.pi:
+            raise KeyedValueError("target.angle_error", "the electrical target n K psi must be below 180 deg, got "
+                                  f"{math.degrees(self.target_electrical_rad):g} deg")
         if self.noise_reference == "full_scale":
             for i, nf in enumerate(self.noise_floor):
                 if nf > 0:

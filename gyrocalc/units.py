@@ -215,6 +215,8 @@ def parse_level(value: object) -> Level:
     from statistics import NormalDist  # only here: the statistics module is slow to import
 
     k = NormalDist().inv_cdf(0.5 + 0.5 * p)
+    if not k >= 1e-6:  # p below ~8e-7: the target would be a vanishing fraction of sigma
+        raise UnitError(f"a coverage probability this small means nothing as a target, got {value!r}")
     return Level(k=k, coverage=p, text=f"{p:g}")
 
 

@@ -168,3 +168,20 @@ def test_random_text_never_tracebacks(tmp_path, text):
     r = CliRunner().invoke(main, ["solve", str(p), "--format", "json"])
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
     assert r.exit_code in (0, 2)
+
+
+@pytest.mark.parametrize("override", [
+    "amplitude.min=1e-300", "amplitude.max=1e300", "adc.full_scale=1e300", "adc.full_scale=1e-300",
+    "front_end.gain=1e300", "front_end.gain=1e-300", "noise_floor=-1e300", "noise_floor=-3000",
+    "target.angle_error=1e-300", "target.angle_error=1e-320", "adc.enob_loss=1e300",
+    "adc.samples_per_estimate=1000000000000000000000", "channel_noise_ratio=1e300",
+    "front_end.bandwidth=1e-300", "sensor.angular_gain=1e300", "target.angle_error=200 deg",
+])
+@pytest.mark.parametrize("fmt", ["json", "table"])
+def test_extreme_values_answer_or_refuse_cleanly(override, fmt):
+    # warnings are errors in the test run, so an overflow warning would fail here too
+    r = CliRunner().invoke(main, ["solve", BASELINE, "--set", override, "--format", fmt])
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    assert r.exit_code in (0, 2)
+    if r.exit_code == 2:
+        assert r.stderr.startswith("error: --set: ")

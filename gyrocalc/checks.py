@@ -1,0 +1,349 @@
+"""Design checks: evaluate a chosen design forward and say whether it meets its spec.
+
+A design file is a spec plus a ``design:`` block with the chosen parts::
+
+    design:
+      adc_bits: 18
+      noise_floor: -104 dB           # dB re the spec's noise_reference, at the ADC input
+      # noise_density: 2 uV/sqrt(Hz) #   or: input-referred density (needs front_end.bandwidth)
+      gain: 1                        # optional: overrides front_end.gain
+      full_scale: 2.5 V              # optional: overrides adc.full_scale
+      margin: 3 dB                   # optional: required margin on the angle error (default 0 dB)
+
+The design's noise (``noise_floor`` or ``noise_density``) replaces the spec's
+``noise_floor``, which a design file still has (the spec part must validate on its own;
+when the design gives no noise, the spec's noise floor is used if it is a single value).
+``gain`` and ``full_scale`` replace the spec's values before the spec is re-validated, so
+a ``full_scale`` noise reference means the design's full scale.
+
+Per channel the envelope estimate carries analog noise n at the ADC input (channel 2:
+c n, correlation r) and quantisation noise q = LSB / sqrt(12) / sqrt(M),
+LSB = 2 FS / 2^(N - enob_loss), independent per channel: S = q^2 I + n^2 R,
+R = [[1, r c], [r c, c^2]] (see :mod:`gyrocalc.budget`). The checks:
+
+``angle_error``
+    The worst-case error k sigma, sigma = sqrt(lambda_max(S)) / (G A_min) (linear model,
+    seed (13), worst angle), must not exceed target / 10^(margin/20). When the
+    ``linear_model`` check fails, k times the exact RMS error (bias included) is used.
+``clipping``
+    G A_max + 4.5 n sqrt(M) <= FS: the largest signal plus 4.5 standard deviations of
+    the per-sample analog noise (exceeded with probability 7e-6 per sample on one side)
+    fits the ADC.
+``dither``
+    The per-sample analog noise n sqrt(M) >= LSB/2, the condition for the LSB/sqrt(12)
+    model; otherwise the error is a deterministic function of the angle
+    (``gyrocalc simulate`` shows it).
+``linear_model``
+    At A_min and the worst angle the exact standard deviation and RMS (seed (3), (4),
+    :func:`gyrocalc.errormodel.angle_error` ``method="exact"``) are within 1 % of the
+    linear standard deviation.
+
+This module is pure: no printing, no files beyond reading the design file.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import SpecError, UnitError
+from .spec import (
+    KeyedValueError,
+    PositiveInt,
+    PositiveNumber,
+    PositiveVoltage,
+    SourceMap,
+    Spec,
+    apply_overrides,
+    load_document,
+    validate_spec,
+)
+from .units import format_angle, format_quantity, parse_quantity
+
+__all__ = ["Design", "CheckResult", "DesignReport", "CHECKS", "CLIP_SIGMAS", "LINEAR_TOLERANCE",
+           "load_design", "check_design", "design_from_mapping"]
+
+#: checks in report order
+CHECKS = ("angle_error", "clipping", "dither", "linear_model")
+#: headroom for noise peaks in the clipping check, in per-sample noise standard deviations
+CLIP_SIGMAS = 4.5
+#: largest relative departure of the exact statistics from the linear model
+LINEAR_TOLERANCE = 0.01
+
+
+def _level_db(v: object) -> float:
+    return parse_quantity(v, "level")
+
+
+def _margin_db(v: object) -> float:
+    x = parse_quantity(v, "level")
+    if x < 0:
+        raise UnitError(f"must be 0 dB or more, got {v!r}")
+    return x
+
+
+def _density(v: object) -> float:
+    x = parse_quantity(v, "density")
+    if not x > 0:
+        raise UnitError(f"must be positive, got {v!r}")
+    return x
+
+
+class Design(BaseModel):
+    """The ``design:`` block: the chosen parts (SI units inside)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    adc_bits: PositiveInt = Field(description="ADC resolution N [bit]")
+    noise_floor: Annotated[float, BeforeValidator(_level_db)] | None = Field(
+        default=None, description="front-end noise at the ADC input, dB re noise_reference [dB]")
+    noise_density: Annotated[float, BeforeValidator(_density)] | None = Field(
+        default=None, description="input-referred noise density [V/sqrt(Hz)]; needs front_end.bandwidth")
+    gain: PositiveNumber | None = Field(default=None, description="front-end gain, overrides front_end.gain")
+    full_scale: PositiveVoltage | None = Field(default=None, description="ADC full scale, overrides adc.full_scale")
+    margin: Annotated[float, BeforeValidator(_margin_db)] = Field(
+        default=0.0, description="required margin on the angle error [dB]")
+
+    @model_validator(mode="after")
+    def _one_noise(self):
+        if self.noise_floor is not None and self.noise_density is not None:
+            raise KeyedValueError("noise_density", "give noise_floor or noise_density, not both")
+        return self
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """One check of a design.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`CHECKS`.
+    passed : bool
+    value : float
+        The design's value, in ``unit``.
+    limit : float
+        The limit it is compared with, in ``unit``.
+    margin_db : float
+        How far the value is inside the limit, 20 log10 of the ratio; negative when the
+        check fails. [dB]
+    unit : str
+        ``rad``, ``V`` or ``%``.
+    message : str
+        One line with the numbers.
+    """
+
+    name: str
+    passed: bool
+    value: float
+    limit: float
+    margin_db: float
+    unit: str
+    message: str
+
+
+@dataclass(frozen=True)
+class DesignReport:
+    """All checks of one design file."""
+
+    source: str
+    checks: tuple[CheckResult, ...]
+    noise_v: float
+    method: str = "linear"
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def as_dict(self) -> dict:
+        """JSON-ready mapping, stable key order."""
+        return {"source": self.source, "passed": self.passed, "noise_v": self.noise_v,
+                "method": self.method,
+                "checks": [{k: getattr(c, k) for k in ("name", "passed", "value", "limit", "margin_db",
+                                                      "unit", "message")} for c in self.checks]}
+
+
+def _ratio_db(num: float, den: float) -> float:
+    if den == 0 or num == 0:
+        return math.inf if num >= den else -math.inf
+    return 20.0 * math.log10(num / den)
+
+
+def _design_error(exc: ValidationError, block: dict, where: SourceMap) -> SpecError:
+    import difflib
+
+    err = next((e for e in exc.errors(include_url=False) if e["type"] == "extra_forbidden"),
+               exc.errors(include_url=False)[0])
+    loc = tuple(err["loc"])
+    ctx = (err.get("ctx") or {}).get("error")
+    if isinstance(ctx, KeyedValueError):
+        loc = loc + (ctx.key,)
+        message = str(ctx)
+    elif err["type"] == "extra_forbidden":
+        names = list(Design.model_fields)
+        close = difflib.get_close_matches(str(loc[-1]), names, n=1, cutoff=0.6)
+        message = ("unknown key" + (f"; did you mean {close[0]!r}?" if close else "")
+                   + f" (known keys: {', '.join(names)})")
+    elif err["type"] == "missing":
+        message = "required key is missing"
+    elif ctx is not None:
+        message = str(ctx)
+    else:
+        message = f"{err['msg']}, got {err.get('input')!r}"
+    file, line = where.locate(("design",) + loc)
+    return SpecError(message, file=file, line=line, key=".".join(("design",) + tuple(map(str, loc))))
+
+
+def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spec, Design]:
+    """Validate a design document (a spec mapping with a ``design`` block).
+
+    Returns
+    -------
+    (Spec, Design)
+        The spec with the design's gain and full scale applied and its noise floor set
+        to the design's noise (as a level against the noise reference).
+    """
+    import copy
+
+    where = where or SourceMap("<design>", {(): ("<design>", None)})
+    data = copy.deepcopy(data)
+    block = data.pop("design", None)
+    if block is None:
+        raise SpecError("no design: block; a design file is a spec plus e.g. "
+                        "'design: {adc_bits: 18, noise_floor: -104 dB}'", file=where.file, line=1)
+    if not isinstance(block, dict):
+        file, line = where.locate(("design",))
+        raise SpecError(f"expected a mapping with keys {', '.join(Design.model_fields)}, got {block!r}",
+                        file=file, line=line, key="design")
+    try:
+        design = Design.model_validate(block)
+    except ValidationError as exc:
+        raise _design_error(exc, block, where) from None
+    spec = validate_spec(data, where)          # the spec part on its own, as written
+    lines = dict(where.lines)
+    if design.gain is not None:
+        data.setdefault("front_end", {})["gain"] = design.gain
+        lines[("front_end", "gain")] = where.locate(("design", "gain"))
+    if design.full_scale is not None:
+        data.setdefault("adc", {})["full_scale"] = design.full_scale
+        lines[("adc", "full_scale")] = where.locate(("design", "full_scale"))
+    if design.noise_density is not None:
+        if spec.front_end.bandwidth is None:
+            file, line = where.locate(("design", "noise_density"))
+            raise SpecError("a noise density needs front_end.bandwidth in the spec", file=file, line=line,
+                            key="design.noise_density")
+    elif design.noise_floor is not None:
+        data["noise_floor"] = design.noise_floor
+        lines[("noise_floor",)] = where.locate(("design", "noise_floor"))
+    elif len(spec.noise_floor) != 1:
+        file, line = where.locate(("noise_floor",))
+        raise SpecError(f"the spec gives {len(spec.noise_floor)} noise floors; a design needs one: set "
+                        "design.noise_floor (or design.noise_density)", file=file, line=line, key="noise_floor")
+    spec = validate_spec(data, SourceMap(where.file, lines))
+    return spec, design
+
+
+def load_design(path: str | Path, overrides=()) -> tuple[Spec, Design]:
+    """Load and validate a design file (``--set`` overrides may target ``design.*`` too)."""
+    data, where = load_document(path)
+    data = apply_overrides(data, where, overrides)
+    return design_from_mapping(data, where)
+
+
+def _analog_noise(spec: Spec, design: Design) -> float:
+    """Analog noise n of channel 1's envelope estimate at the ADC input. [V rms]"""
+    if design.noise_density is not None:
+        return design.noise_density * math.sqrt(spec.front_end.bandwidth) * spec.front_end.gain
+    return spec.reference_v * 10.0 ** (spec.noise_floor[0] / 20.0)
+
+
+def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignReport:
+    """Evaluate a design forward and run :data:`CHECKS`.
+
+    Parameters
+    ----------
+    spec : Spec
+        The spec with the design applied (from :func:`load_design`).
+    design : Design
+        The chosen parts.
+    source : str
+        The design file, echoed in the report.
+
+    Returns
+    -------
+    DesignReport
+    """
+    from .budget import lsb as lsb_of, quantisation_noise
+    from .errormodel import angle_error, linear_variance, noise_eigen_max, worst_case_angle
+
+    g = spec.front_end.gain
+    fs = spec.full_scale_v
+    m = spec.adc.samples_per_estimate
+    loss = spec.adc.enob_loss
+    c, r = spec.channel_noise_ratio, spec.correlation
+    bits = design.adc_bits
+    n = _analog_noise(spec, design)
+    q = float(quantisation_noise(bits, fs, loss, m))
+    step = float(lsb_of(bits, fs, loss))
+    a_adc = g * spec.amplitude.min
+    k = spec.target.level.k
+
+    # totals per channel: s1^2 = q^2 + n^2, s2^2 = q^2 + c^2 n^2, cross term r c n^2
+    s1 = math.sqrt(q * q + n * n)
+    s2 = math.sqrt(q * q + (c * n) ** 2)
+    rho = r * c * n * n / (s1 * s2) if s1 * s2 > 0 else 0.0
+    lam = q * q + float(noise_eigen_max(n, c * n, r))        # lambda_max(S) = q^2 + n^2 lambda_R
+    sigma_lin = math.sqrt(lam) / a_adc
+    worst = float(worst_case_angle(s1, s2, rho))
+    u1, u2 = a_adc * math.sin(worst), a_adc * math.cos(worst)
+    lin_check = math.sqrt(float(linear_variance(u1, u2, s1, s2, rho)))   # = sigma_lin
+    exact = angle_error(u1, u2, s1, s2, rho, method="exact")
+    std_e, rms_e = float(exact.std_rad), float(exact.rms_rad)
+    departure = max(abs(std_e / lin_check - 1.0), abs(rms_e / lin_check - 1.0))
+    linear_ok = departure <= LINEAR_TOLERANCE
+
+    results = []
+    # 1. angle error
+    target = spec.target_electrical_rad
+    limit = target / 10.0 ** (design.margin / 20.0)
+    achieved = k * (sigma_lin if linear_ok else rms_e)
+    level = spec.target.level.text
+    how = "" if linear_ok else (f" (exact statistics: the linear model is off by "
+                                f"{100 * departure:.3g} %, so k times the exact RMS is used)")
+    req = f"target {format_angle(target)}" + (f" less {design.margin:g} dB margin = {format_angle(limit)}"
+                                              if design.margin else "")
+    ok = achieved <= limit
+    results.append(CheckResult(
+        "angle_error", ok, achieved, limit, _ratio_db(limit, achieved), "rad",
+        f"worst-case error {format_angle(achieved)} ({level}) at A_min = "
+        f"{format_quantity(spec.amplitude.min, 'V')} and {math.degrees(worst):.0f} deg "
+        f"{'<=' if ok else '>'} {req}{how}"))
+    # 2. clipping
+    peak = g * spec.amplitude.max + CLIP_SIGMAS * n * math.sqrt(m)
+    ok = peak <= fs
+    results.append(CheckResult(
+        "clipping", ok, peak, fs, _ratio_db(fs, peak), "V",
+        f"largest input G A_max + {CLIP_SIGMAS:g} sigma noise = {format_quantity(peak, 'V')} "
+        f"{'<=' if ok else '>'} full scale {format_quantity(fs, 'V')}"
+        + ("" if ok else ": the ADC clips at the largest amplitude")))
+    # 3. dither
+    per_sample = n * math.sqrt(m)
+    ok = per_sample >= 0.5 * step
+    results.append(CheckResult(
+        "dither", ok, per_sample, 0.5 * step, _ratio_db(per_sample, 0.5 * step), "V",
+        f"analog noise per sample {format_quantity(per_sample, 'V')} {'>=' if ok else '<'} LSB/2 = "
+        f"{format_quantity(0.5 * step, 'V')} of the {bits}-bit ADC"
+        + ("" if ok else ": the noise does not dither the quantiser, the LSB/sqrt(12) model does not "
+           "hold and the error depends on the angle; check the design with `gyrocalc simulate`")))
+    # 4. linear model
+    results.append(CheckResult(
+        "linear_model", linear_ok, 100 * departure, 100 * LINEAR_TOLERANCE,
+        _ratio_db(LINEAR_TOLERANCE, departure), "%",
+        f"exact std {format_angle(std_e)}, rms {format_angle(rms_e)} vs linear {format_angle(lin_check)}: "
+        f"off by {100 * departure:.3g} % {'<=' if linear_ok else '>'} {100 * LINEAR_TOLERANCE:g} %"
+        + ("" if linear_ok else "; the angle_error check uses the exact statistics")))
+    return DesignReport(source, tuple(results), n, "linear" if linear_ok else "exact")

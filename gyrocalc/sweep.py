@@ -1,0 +1,621 @@
+"""Batch sweeps: a spec plus a ``sweep:`` block, expanded into arrays and solved at once.
+
+A sweep file is a spec (the same keys as ``gyrocalc solve``) with a top-level mapping of
+dotted spec keys to a list or a range::
+
+    sweep:
+      mode: grid                       # grid (cartesian product, default) or zip
+      correlation: [0, 0.3, 0.6, 0.9]
+      noise_floor: {from: -70 dB, to: -110 dB, step: 1 dB}
+      amplitude.min: {from: 10 mV, to: 1 V, num: 50, scale: log}
+
+Every point is one design case of :func:`gyrocalc.budget.solve`, evaluated by one
+vectorised call of :func:`gyrocalc.budget.budget_arrays` per chunk of points (never a
+Python loop over points). In ``grid`` mode the points are the cartesian product of the
+keys' values, the first key varying slowest (like nested loops, first key outermost);
+in ``zip`` mode the lists have equal lengths and point i takes the i-th value of each.
+
+When ``noise_floor`` is not swept but the spec lists several noise floors, they are an
+implicit last grid axis (as ``solve`` gives one case per noise floor); in ``zip`` mode
+that is an error.
+
+Validation is as strict as ``solve``'s, and it all happens before any work: unknown
+keys (with a "did you mean"), empty lists and ranges, values outside a key's domain
+(every value is checked, e.g. ``|r| < 1``, amplitudes > 0, dBFS floors <= 0 dB),
+``amplitude.min > amplitude.max`` at any point, and the whole spec is validated at the
+first and the last point. Errors are :class:`~gyrocalc.errors.SpecError` located at the
+line of the sweep key.
+
+This module is pure: no printing and no files; :func:`format_chunk` turns a chunk of
+rows into CSV or JSON-lines text for a streaming writer.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from .budget import CASE_KEYS, budget_arrays
+from .errors import SpecError, UnitError
+from .spec import KeyedValueError, SourceMap, Spec, apply_overrides, load_document, parse_range, validate_spec
+from .units import format_angle, format_quantity
+
+__all__ = [
+    "SWEEPABLE",
+    "REQUIREMENT_KEYS",
+    "SweepAxis",
+    "Sweep",
+    "build_sweep",
+    "load_sweep",
+    "run_sweep",
+    "format_chunk",
+    "CHUNK_SIZE",
+    "MAX_POINTS",
+    "csv_header",
+    "DIGITS",
+]
+
+#: rows evaluated (and formatted) at a time: bounded memory, ~25 MB of arrays per chunk
+CHUNK_SIZE = 100_000
+#: the largest sweep accepted (1e8 points is ~20 GB of CSV)
+MAX_POINTS = 100_000_000
+
+#: the requirement columns that vary from point to point (after the case columns)
+REQUIREMENT_KEYS = ("allowed_noise_v", "noise_floor_limit_db", "adc_bits_noiseless_front_end")
+
+#: sweepable key -> (value kind, domain, output column). Kinds: angle, voltage, level,
+#: frequency (quantities with units) or number / count (plain numbers).
+SWEEPABLE: dict[str, tuple[str, str, str]] = {
+    "target.angle_error": ("angle", "positive", "target_angle_error_rad"),
+    "sensor.mode_number": ("count", "count", "sensor_mode_number"),
+    "sensor.angular_gain": ("number", "positive", "sensor_angular_gain"),
+    "amplitude.min": ("voltage", "positive", "amplitude_min_v"),
+    "amplitude.max": ("voltage", "positive", "amplitude_max_v"),
+    "noise_floor": ("level", "level", "noise_floor_db"),
+    "correlation": ("number", "correlation", "correlation"),
+    "channel_noise_ratio": ("number", "positive", "channel_noise_ratio"),
+    "adc.full_scale": ("voltage", "positive", "adc_full_scale_v"),
+    "adc.enob_loss": ("number", "nonnegative", "adc_enob_loss"),
+    "adc.samples_per_estimate": ("count", "count", "adc_samples_per_estimate"),
+    "front_end.gain": ("number", "positive", "front_end_gain"),
+    "front_end.bandwidth": ("frequency", "positive", "front_end_bandwidth_hz"),
+}
+
+# spec keys that exist but are not numbers: set them with --set, run one sweep per value
+_NOT_SWEEPABLE = ("target.level", "target.angle", "noise_reference")
+
+_INT_COLUMNS = {"adc_bits", "adc_bits_noiseless_front_end", "sensor_mode_number", "adc_samples_per_estimate"}
+_BOOL_COLUMNS = {"feasible", "dithered"}
+
+
+@dataclass(frozen=True)
+class SweepAxis:
+    """One swept key.
+
+    Attributes
+    ----------
+    key : str
+        Dotted spec key, e.g. ``amplitude.min``.
+    column : str
+        Output column, e.g. ``amplitude_min_v``.
+    kind : str
+        ``angle``, ``voltage``, ``level``, ``frequency``, ``number`` or ``count``.
+    values : tuple of float
+        The values in SI units ([rad], [V], [dB], [Hz] or plain).
+    log : bool
+        True when given as a log range (plots use a log axis).
+    """
+
+    key: str
+    column: str
+    kind: str
+    values: tuple[float, ...]
+    log: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """A validated sweep: the base spec and the swept axes.
+
+    Attributes
+    ----------
+    spec : Spec
+        The spec with the sweep block removed (values of unswept keys).
+    mode : str
+        ``grid`` or ``zip``.
+    axes : tuple of SweepAxis
+        In the order of the sweep block (an implicit noise-floor axis last).
+    source : str
+        The file the sweep came from.
+    """
+
+    spec: Spec
+    mode: str
+    axes: tuple[SweepAxis, ...]
+    source: str = ""
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Number of values per axis (grid), or ``(points,)`` (zip)."""
+        if self.mode == "zip":
+            return (len(self.axes[0].values),)
+        return tuple(len(a.values) for a in self.axes)
+
+    @property
+    def size(self) -> int:
+        """Number of points (rows)."""
+        return math.prod(self.shape)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """Output columns: swept inputs, then the case keys, then the requirements."""
+        inputs = tuple(a.column for a in self.axes)
+        return inputs + tuple(k for k in CASE_KEYS + REQUIREMENT_KEYS if k not in inputs)
+
+    def inputs(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
+        """The swept values at points ``start..stop``, per key. [SI]"""
+        stop = self.size if stop is None else min(stop, self.size)
+        idx = np.arange(start, stop)
+        if self.mode == "zip":
+            return {a.key: np.asarray(a.values)[idx] for a in self.axes}
+        sub = np.unravel_index(idx, self.shape)
+        return {a.key: np.asarray(a.values)[i] for a, i in zip(self.axes, sub)}
+
+    def evaluate(self, start: int = 0, stop: int | None = None, *, inputs=None) -> dict[str, np.ndarray]:
+        """Rows ``start..stop`` as columns (arrays of equal length), in :attr:`columns` order.
+
+        Infeasible points have NaN in ``adc_bits`` and the columns that depend on it,
+        as :func:`gyrocalc.budget.solve` has None.
+        """
+        vals = self.inputs(start, stop) if inputs is None else inputs
+        n = len(next(iter(vals.values())))
+        out = budget_arrays(**_point_arrays(self.spec, vals))
+        cols = {a.column: np.asarray(vals[a.key], dtype=float) for a in self.axes}
+        for k in CASE_KEYS + REQUIREMENT_KEYS:
+            if k not in cols:
+                cols[k] = np.broadcast_to(out[k], (n,))
+        return cols
+
+    def chunks(self, chunk_size: int = CHUNK_SIZE) -> Iterator[dict[str, np.ndarray]]:
+        """Yield :meth:`evaluate` for consecutive chunks of at most ``chunk_size`` points."""
+        for start in range(0, self.size, chunk_size):
+            yield self.evaluate(start, start + chunk_size)
+
+
+def _point_arrays(spec: Spec, vals: dict) -> dict:
+    """:func:`budget_arrays` keyword arguments for swept values ``vals`` (key -> array)."""
+    def get(key, default):
+        return np.asarray(vals[key], dtype=float) if key in vals else default
+
+    angle = get("target.angle_error", spec.target.angle_error)
+    if spec.target.angle == "rotation":
+        angle = angle * get("sensor.mode_number", spec.sensor.mode_number) \
+            * get("sensor.angular_gain", spec.sensor.angular_gain)
+    amin = get("amplitude.min", spec.amplitude.min)
+    amax = get("amplitude.max", spec.amplitude.max)
+    g = get("front_end.gain", spec.front_end.gain)
+    fs = get("adc.full_scale", spec.adc.full_scale)
+    if fs is None:
+        fs = g * amax
+    ref = {"full_scale": lambda: fs, "max_amplitude": lambda: g * amax,
+           "min_amplitude": lambda: g * amin, "1 V": lambda: 1.0}[spec.noise_reference]()
+    bw = spec.front_end.bandwidth
+    return dict(
+        sigma_target_rad=angle / spec.target.level.k,
+        amplitude_min_v=amin,
+        noise_floor_db=get("noise_floor", spec.noise_floor[0]),
+        reference_v=ref,
+        correlation=get("correlation", spec.correlation),
+        channel_noise_ratio=get("channel_noise_ratio", spec.channel_noise_ratio),
+        full_scale_v=fs,
+        enob_loss=get("adc.enob_loss", spec.adc.enob_loss),
+        samples_per_estimate=get("adc.samples_per_estimate", spec.adc.samples_per_estimate),
+        gain=g,
+        bandwidth_hz=get("front_end.bandwidth", np.nan if bw is None else bw),
+        level_k=spec.target.level.k,
+        reference_scales_with_amplitude=spec.noise_reference == "min_amplitude",
+    )
+
+
+def run_sweep(sweep: Sweep) -> dict[str, np.ndarray]:
+    """All rows of a sweep at once (for small sweeps and plots; stream big ones with
+    :meth:`Sweep.chunks`)."""
+    return sweep.evaluate()
+
+
+# ---------------------------------------------------------------------------------------
+# validation
+
+
+def _show(kind: str, x: float) -> str:
+    if kind == "voltage":
+        return format_quantity(x, "V")
+    if kind == "frequency":
+        return format_quantity(x, "Hz")
+    if kind == "angle":
+        return format_angle(x)
+    if kind == "level":
+        return f"{x:g} dB"
+    return f"{x:g}"
+
+
+_DOMAIN_TEXT = {
+    "positive": "must be positive",
+    "nonnegative": "must be zero or positive",
+    "correlation": "must satisfy -1 < r < 1",
+    "count": "expected a whole number >= 1",
+    "level": "a noise floor in dBFS must be 0 dB or below",
+}
+
+
+def _domain_ok(domain: str, x: np.ndarray, spec: Spec) -> np.ndarray:
+    if domain == "positive":
+        return x > 0
+    if domain == "nonnegative":
+        return x >= 0
+    if domain == "correlation":
+        return (x > -1) & (x < 1)
+    if domain == "count":
+        return (x >= 1) & (x == np.round(x))
+    if domain == "level":
+        return x <= 0 if spec.noise_reference == "full_scale" else np.isfinite(x)
+    raise AssertionError(domain)  # pragma: no cover
+
+
+def _plain_numbers(raw: object, err) -> None:
+    """Plain-number keys take numbers only (no units), in a list or a range."""
+    items = raw.items() if isinstance(raw, dict) else enumerate(raw) if isinstance(raw, list) else [(None, raw)]
+    for sub, v in items:
+        if sub in ("num", "scale"):
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise err(sub, f"expected a number, got {v!r}", v)
+
+
+def _did_you_mean(key: str, candidates) -> str:
+    close = difflib.get_close_matches(key, list(candidates), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None = None, *,
+                source: str = "", max_points: int = MAX_POINTS) -> Sweep:
+    """Validate a ``sweep:`` block against its spec and expand its ranges.
+
+    Parameters
+    ----------
+    spec : Spec
+        The validated spec without the sweep block.
+    block : mapping
+        The ``sweep:`` block as read from YAML (dotted key -> list or range, ``mode``).
+    where : SourceMap
+        Line map of the document (the block's keys are under ``("sweep", key)``).
+    data : dict, optional
+        The raw spec mapping, to re-validate the whole spec at the first and last points.
+    source : str
+        The file, for messages and the result.
+    max_points : int
+        Largest number of points accepted.
+
+    Returns
+    -------
+    Sweep
+
+    Raises
+    ------
+    SpecError
+        Located at the line of the offending sweep key.
+    """
+    def fail(message, key=None, sub=None, value=None):
+        path = ("sweep",) + ((key,) if key is not None else ()) + ((sub,) if sub is not None else ())
+        file, line = where.locate(path)
+        name = "sweep" + (f".{key}" if key is not None else "")
+        if sub is not None:
+            name += f"[{sub}]" if isinstance(sub, int) else f".{sub}"
+        return SpecError(message, file=file, line=line, key=name, value=value)
+
+    if not isinstance(block, dict):
+        raise fail(f"expected a mapping of spec keys to lists or ranges, got {block!r}")
+    mode = block.get("mode", "grid")
+    if mode not in ("grid", "zip"):
+        raise fail(f"expected 'grid' or 'zip', got {mode!r}{_did_you_mean(str(mode), ('grid', 'zip'))}",
+                   "mode", value=mode)
+    keys = [k for k in block if k != "mode"]
+    if not keys:
+        raise fail("a sweep needs at least one key to sweep (e.g. noise_floor: [-80 dB, -100 dB])")
+    axes = []
+    for key in keys:
+        raw = block[key]
+        if key not in SWEEPABLE:
+            known = ", ".join(SWEEPABLE)
+            if key in _NOT_SWEEPABLE:
+                raise fail(f"cannot be swept (it is not a number); set it with --set and run one sweep "
+                           f"per value (sweepable keys: {known})", key)
+            raise fail(f"unknown sweep key{_did_you_mean(key, list(SWEEPABLE) + ['mode'])} "
+                       f"(sweepable keys: {known}, and mode)", key)
+        kind, domain, column = SWEEPABLE[key]
+
+        def err(sub, message, value=None, key=key):
+            if isinstance(sub, str) and sub.startswith("["):
+                sub = int(sub[1:-1])
+            return fail(message, key, sub, value)
+
+        if raw is None:
+            raise fail("expected a list or a range {from, to, step | num}, got nothing", key)
+        if kind in ("number", "count"):
+            _plain_numbers(raw, err)
+        try:
+            values = parse_range(raw, "level" if kind in ("number", "count") else kind, allow_log=True)
+        except KeyedValueError as exc:
+            raise err(exc.key, str(exc), exc.value) from None
+        except UnitError as exc:
+            raise fail(str(exc), key, value=raw) from None
+        arr = np.asarray(values, dtype=float)
+        ok = _domain_ok(domain, arr, spec)
+        if not ok.all():
+            i = int(np.argmin(ok))
+            sub = i if isinstance(raw, list) else None
+            raise fail(f"{_DOMAIN_TEXT[domain]}, got {_show(kind, arr[i])}"
+                       + ("" if sub is not None or arr.size == 1 else f" (value {i + 1} of {arr.size})"),
+                       key, sub)
+        log = isinstance(raw, dict) and raw.get("scale") == "log"
+        axes.append(SweepAxis(key, column, kind, tuple(float(v) for v in arr), log))
+
+    if "noise_floor" not in keys and len(spec.noise_floor) > 1:
+        if mode == "zip":
+            file, line = where.locate(("noise_floor",))
+            raise SpecError(f"the spec gives {len(spec.noise_floor)} noise floors; a zip sweep needs one "
+                            "(or add noise_floor to the sweep)", file=file, line=line, key="noise_floor")
+        axes.append(SweepAxis("noise_floor", "noise_floor_db", "level", tuple(spec.noise_floor)))
+
+    if mode == "zip":
+        n0 = len(axes[0].values)
+        for a in axes[1:]:
+            if len(a.values) != n0:
+                raise fail(f"a zip sweep needs lists of equal length: {a.key} has {len(a.values)} values, "
+                           f"{axes[0].key} has {n0}", a.key)
+    sweep = Sweep(spec, mode, tuple(axes), source)
+    if sweep.size > max_points:
+        raise fail(f"{sweep.size:.3g} points, more than the limit of {max_points:.3g}; "
+                   "use fewer values or several sweeps")
+
+    # amplitude.min <= amplitude.max at every point (the only cross-key rule besides dBFS)
+    by_key = {a.key: np.asarray(a.values) for a in axes}
+    if "amplitude.min" in by_key or "amplitude.max" in by_key:
+        lo = by_key.get("amplitude.min", np.array([spec.amplitude.min]))
+        hi = by_key.get("amplitude.max", np.array([spec.amplitude.max]))
+        if mode == "zip":
+            lo, hi = np.broadcast_arrays(lo, hi)
+            bad = np.flatnonzero(lo > hi)
+            pair = (lo[bad[0]], hi[bad[0]]) if bad.size else None
+        else:
+            pair = (lo.max(), hi.min()) if lo.max() > hi.min() else None
+        if pair is not None:
+            key = "amplitude.min" if "amplitude.min" in by_key else "amplitude.max"
+            raise fail(f"amplitude.min must be below amplitude.max at every point, got "
+                       f"{format_quantity(pair[0], 'V')} > {format_quantity(pair[1], 'V')}", key)
+
+    # the whole spec, validated as solve validates it, at the first and last points
+    if data is not None:
+        lines = dict(where.lines)
+        for a in axes:
+            if ("sweep", a.key) in where.lines:
+                lines[tuple(a.key.split("."))] = where.lines[("sweep", a.key)]
+        point_where = SourceMap(where.file, lines)
+        for name, idx in (("first", 0), ("last", sweep.size - 1)):
+            vals = sweep.inputs(idx, idx + 1)
+            trial = _with_values(data, {k: v[0] for k, v in vals.items()}, by_kind={a.key: a.kind for a in axes})
+            try:
+                validate_spec(trial, point_where)
+            except SpecError as exc:
+                raise SpecError(f"{exc.message} (at the {name} point of the sweep)", file=exc.file,
+                                line=exc.line, key=exc.key, value=exc.value) from None
+    return sweep
+
+
+def _with_values(data: dict, values: dict, by_kind: dict) -> dict:
+    import copy
+
+    out = copy.deepcopy(data)
+    for key, v in values.items():
+        node = out
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {}) if isinstance(node.get(p), dict) or p not in node else node[p]
+        node[parts[-1]] = int(v) if by_kind[key] == "count" else float(v)
+    return out
+
+
+def load_sweep(path: str | Path, overrides=(), *, max_points: int = MAX_POINTS) -> Sweep:
+    """Load and validate a sweep file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML sweep file (a spec plus a ``sweep:`` block).
+    overrides : sequence of str
+        ``key.path=value`` overrides (``--set``), applied before validation; they can
+        also change the sweep block (``sweep.correlation=[0, 0.5]``).
+
+    Returns
+    -------
+    Sweep
+    """
+    data, where = load_document(path)
+    data = apply_overrides(data, where, overrides)
+    if "sweep" not in data:
+        raise SpecError("no sweep: block; a sweep file is a spec plus a mapping such as "
+                        "'sweep: {noise_floor: {from: -70 dB, to: -110 dB, step: 1 dB}}'",
+                        file=str(path), line=1)
+    block = data.pop("sweep")
+    spec = validate_spec(data, where)
+    return build_sweep(spec, block, where, data, source=str(path), max_points=max_points)
+
+
+# ---------------------------------------------------------------------------------------
+# text of a chunk, vectorised: every cell is laid out in a fixed-width byte matrix (pad
+# bytes 0), the columns are concatenated and the pads removed, so no Python code runs per
+# cell or per row.
+
+#: significant digits of floats in sweep output (like ``%.12g``)
+DIGITS = 12  # fixed: the digits are made from four 3-digit groups
+_FMT_ROWS = 20_000  # rows formatted at a time: ~15 MB of byte matrix
+_B = {c: ord(c) for c in "0.-+e"}
+_LUT3 = np.array([[ord(c) for c in f"{i:03d}"] for i in range(1000)], dtype=np.uint8)
+
+
+_G_WIDTH = 1 + 5 + 2 * DIGITS + 5   # sign, "0.000", digits with point slots, "e+123"
+
+
+def _g_bytes(x: np.ndarray, out: np.ndarray) -> None:
+    """Write ``%.12g`` of a float array into ``out``, an (n, _G_WIDTH) uint8 matrix of zeros.
+
+    A zero byte is no character. Trailing zeros are dropped as ``%g`` does; non-finite
+    values leave the row empty; the last digit may differ from ``%.12g`` by one in rare
+    half-way cases (double rounding), an error below 1e-11 relative.
+    """
+    sig = DIGITS
+    x = np.asarray(x, dtype=float)
+    finite = np.isfinite(x)
+    ax = np.abs(x)
+    ax[~finite] = 0.0
+    nz = ax > 0
+    with np.errstate(divide="ignore"):
+        e = np.floor(np.log10(np.where(nz, ax, 1.0))).astype(np.int64)
+    top = 10.0 ** (sig - 1)
+
+    def mantissa(e):
+        s = sig - 1 - e                      # split the power: 10^s overflows for tiny ax
+        h = s // 2
+        return np.rint(ax * _POW10[h + _POW0] * _POW10[s - h + _POW0])
+
+    m = mantissa(e)
+    lo = nz & (m < top)                      # log10 rounded up: one decade too high
+    if lo.any():
+        e[lo] -= 1
+        m[lo] = mantissa(e)[lo]
+    hi = m >= 10.0 * top                     # rounding carried into a new digit
+    if hi.any():
+        e[hi] += 1
+        m[hi] = np.rint(m[hi] / 10.0)
+    mi = m.astype(np.int64)
+    hi6, lo6 = np.divmod(mi, 1_000_000)      # 12 digits as four 3-digit groups (table lookup)
+    g = np.empty((x.size, 4), dtype=np.int32)
+    g[:, 0], g[:, 1] = np.divmod(hi6.astype(np.int32), 1000)
+    g[:, 2], g[:, 3] = np.divmod(lo6.astype(np.int32), 1000)
+    digits = _LUT3V[g].view(np.uint8).reshape(x.size, sig)          # ASCII digits
+    last = sig - 1 - np.argmax(digits[:, ::-1] != _B["0"], axis=1)  # last non-zero digit
+    nkeep = np.where(nz, last + 1, 1)
+
+    fixed = (e >= -4) & (e < sig)
+    p = np.where(fixed, e + 1, 1)            # digits before the decimal point
+    q = _Q[:sig]
+    ndig = np.where(fixed, np.maximum(nkeep, p), nkeep)
+    body = out[:, 6:6 + 2 * sig]
+    body[:, 0::2] = digits * (q < ndig[:, None])
+    pp = np.where((p < nkeep) & (p >= 1), p - 1, -1)
+    body[:, 1::2] = (q == pp[:, None]) * np.uint8(_B["."])
+
+    small = fixed & (p <= 0)                 # 0.000ddd: "0." and -p zeros
+    if small.any():
+        lead = out[:, 1:6]
+        lead[small, 0] = _B["0"]
+        lead[small, 1] = _B["."]
+        lead[:, 2:] = (small[:, None] & (_Q[:3] < (-p)[:, None])) * np.uint8(_B["0"])
+
+    sci = ~fixed & nz
+    if sci.any():
+        ae = np.abs(e[sci])
+        ex = np.empty((ae.size, 5), dtype=np.uint8)
+        ex[:, 0] = _B["e"]
+        ex[:, 1] = np.where(e[sci] < 0, _B["-"], _B["+"])
+        ex[:, 2] = np.where(ae >= 100, ae // 100 + _B["0"], 0)
+        ex[:, 3] = (ae // 10) % 10 + _B["0"]
+        ex[:, 4] = ae % 10 + _B["0"]
+        out[sci, 6 + 2 * sig:] = ex
+    out[:, 0] = (np.signbit(x) & nz) * np.uint8(_B["-"])
+    if not finite.all():
+        out[~finite] = 0
+
+
+_Q = np.arange(DIGITS)
+_POW0 = 200  # half-exponents of the split power stay within +-170
+_POW10 = np.array([float(f"1e{k}") for k in range(-_POW0, _POW0)])
+_LUT3V = _LUT3.view("V3").ravel()
+
+
+def _fill_const(out: np.ndarray, text: str) -> None:
+    out[:] = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+
+
+def _fill_cell(out: np.ndarray, name: str, col, null: str) -> None:
+    n = out.shape[0]
+    if name in _BOOL_COLUMNS:
+        flag = np.broadcast_to(np.asarray(col, dtype=bool), (n,))
+        out[flag, :4] = np.frombuffer(b"true", dtype=np.uint8)
+        out[~flag, :5] = np.frombuffer(b"false", dtype=np.uint8)
+        return
+    x = np.broadcast_to(np.asarray(col, dtype=float), (n,))
+    _g_bytes(x, out[:, :_G_WIDTH])
+    if null:
+        bad = ~np.isfinite(x)
+        if bad.any():
+            out[bad, : len(null)] = np.frombuffer(null.encode("ascii"), dtype=np.uint8)
+
+
+def format_chunk(cols: dict, columns, fmt: str = "csv") -> str:
+    """Text of a chunk of rows: CSV lines (no header) or JSON lines.
+
+    Floats are written as ``%.12g`` (:data:`DIGITS` significant digits; whole numbers such
+    as ``adc_bits`` come out as integers), booleans as ``true``/``false``; NaN (an
+    infeasible case's ``adc_bits`` etc.) is an empty CSV cell or a JSON ``null``. The
+    formatting is vectorised over the chunk (no Python code per cell or row).
+
+    Parameters
+    ----------
+    cols : dict of ndarray
+        Columns of equal length, as from :meth:`Sweep.evaluate`.
+    columns : sequence of str
+        The columns to write, in order.
+    fmt : {'csv', 'jsonl'}
+    """
+    if fmt not in ("csv", "jsonl"):
+        raise ValueError(f"unknown format {fmt!r}")
+    null = "" if fmt == "csv" else "null"
+    layout = []                               # (kind, width, payload)
+    for i, name in enumerate(columns):
+        if fmt == "csv":
+            if i:
+                layout.append(("const", 1, ","))
+        else:
+            sep = ("{" if i == 0 else ", ") + f'"{name}": '
+            layout.append(("const", len(sep), sep))
+        layout.append(("cell", 5 if name in _BOOL_COLUMNS else _G_WIDTH, name))
+    end = "\n" if fmt == "csv" else "}\n"
+    layout.append(("const", len(end), end))
+    width = sum(w for _, w, _ in layout)
+    n_all = max(np.size(cols[c]) for c in columns)
+    parts = []
+    for start in range(0, n_all, _FMT_ROWS):
+        sl = slice(start, min(start + _FMT_ROWS, n_all))
+        buf = np.zeros((sl.stop - sl.start, width), dtype=np.uint8)
+        at = 0
+        for kind, w, what in layout:
+            if kind == "const":
+                _fill_const(buf[:, at:at + w], what)
+            else:
+                col = cols[what]
+                _fill_cell(buf[:, at:at + w], what, col[sl] if np.ndim(col) else col, null)
+            at += w
+        flat = buf.ravel()
+        parts.append(flat[flat != 0].tobytes().decode("ascii"))
+    return "".join(parts)
+
+
+def csv_header(columns) -> str:
+    """The CSV header line."""
+    return ",".join(columns) + "\n"
