@@ -38,7 +38,7 @@ only for strongly anisotropic noise).
 
 Quadrature (fixed rules, vectorised over points, no loop over points):
 
-* High SNR (``kappa >= 12`` and the branch points at least 12 away in the variable
+* High SNR (``kappa >= 12`` and the branch points at least 10 away in the variable
   ``x = kappa sin(phi)``): on the front half-circle ``f_kappa(phi) dphi`` is exactly
   ``phi_N(x) Phi(sqrt(kappa^2 - x^2)) dx`` (``phi_N`` the standard normal pdf), so a
   20-point Gauss-Hermite rule in ``x`` is used. The neglected terms (back half-circle,
@@ -48,17 +48,29 @@ Quadrature (fixed rules, vectorised over points, no loop over points):
   beyond.
 * Otherwise: composite 10-point Gauss-Legendre in ``phi`` on the window
   ``[-W, W]`` (``W = pi`` for ``kappa < 9.5``, else ``12/kappa``, beyond which the mass
-  is below ``exp(-40)``): 12 uniform panels on ``|phi| <= min(pi, 12/kappa)`` (plus 3 on
-  each remaining arc for ``12/pi <= kappa < 9.5``) and panels graded geometrically
-  (ratio 2, from ``eta/2``) towards the real parts ``+- k pi`` of the branch points at
-  distance ``eta`` from the real axis. Points are grouped by regime and number of
-  graded panels; each group is one set of array operations, in chunks.
+  is below ``exp(-40)``): 10 uniform panels on ``|phi| <= min(pi, 12/kappa)`` (plus 3 on
+  each remaining arc for ``12/pi <= kappa < 9.5``) and breakpoints graded geometrically
+  (ratio 3, from ``eta/2``) towards the real parts ``+- k pi`` of the branch points at
+  distance ``eta`` from the real axis, up to the widest uniform panel. The weight is
+  evaluated everywhere as ``exp(-kappa^2/2)/(2 pi) + m Phi(m) phi_N(kappa sin(phi))``,
+  ``m = kappa cos(phi)`` (no overflow; on the back half-circle the cancellation costs
+  only absolute errors ~1e-16 exp(-kappa^2/2)). All points are done together (one group
+  unless some point needs more than 8 graded breakpoints per side): each point's
+  breakpoints are a row of a padded array whose unused entries collapse onto the window
+  ends, the zero-width panels are dropped, and the panels of all points form one flat
+  (panels, nodes) array, summed per point with ``bincount``. The sines and cosines at
+  the nodes come from those of the panel midpoints by the addition theorem with short
+  Taylor series for the offsets (every panel lies inside a uniform one, so the offsets
+  are below 0.4 rad). Quadrature error: about 5e-12 relative on the standard deviation
+  (the project needs 1e-6).
 
 Moments are normalised by the computed zeroth moment (which is 1 to rounding; see
 :func:`_raw_moments`).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.polynomial.hermite_e import hermegauss
@@ -79,14 +91,21 @@ _GL_N = 10
 _GL_X, _GL_W = leggauss(_GL_N)
 
 _KAPPA_HI = 12.0  # high-SNR class needs kappa >= this ...
-_RS_HI = 12.0  # ... and the branch points at |x| >= this
-_KAPPA_MID = 12.0 / np.pi  # below: 12 uniform panels on the full circle
+_RS_HI = 10.0  # ... and the branch points at |x| >= this
+_KAPPA_MID = 12.0 / np.pi  # below: uniform panels on the full circle
 _KAPPA_FULL = 9.5  # below: integrate over the full circle
 _WIN = 12.0  # the weight lives in |phi| <= _WIN / kappa
-_N_UNIFORM = 12  # uniform panels in the (inner) window
+_N_UNIFORM = 10  # uniform panels in the (inner) window
 _N_OUTER = 3  # uniform panels on each outer arc, _KAPPA_MID <= kappa < _KAPPA_FULL
+_GRADE = 3.0  # ratio of successive graded breakpoints
+_T_UNIFORM = np.linspace(-1.0, 1.0, _N_UNIFORM + 1)
+_T_OUTER = np.linspace(0.0, 1.0, _N_OUTER + 1)[1:]
 _J_MAX = 60  # cap on the graded panels per side of a branch point
 _CHUNK_NODES = 100_000  # max nodes x points per array operation (cache-friendly)
+# Taylor coefficients of sin(t)/t and cos(t) in t^2 (for |t| <= 0.4, error < 1e-18)
+_SIN_TAYLOR = np.array([(-1.0) ** i / math.factorial(2 * i + 1) for i in range(7)])
+_COS_TAYLOR = np.array([(-1.0) ** i / math.factorial(2 * i) for i in range(8)])
+_NJ_GROUP = 8  # points are grouped by ceil(nj / _NJ_GROUP) (padding of the rows)
 
 
 def _reduced_parameters(u1, u2, s1, s2, r):
@@ -172,52 +191,72 @@ def _moments_gh(kappa, beta, gamma):
     return i0, i1, i2
 
 
-def _panels(kappa):
-    """Uniform breakpoints for the weight, and the widest panel. [rad]
+def _window(kappa):
+    """Inner window ``wc``, integration window ``win`` and widest uniform panel ``hu``.
 
-    Regimes: ``kappa < _KAPPA_MID``: 12 panels on (-pi, pi) (weight scale 1/kappa >= 0.26);
-    ``_KAPPA_MID <= kappa < _KAPPA_FULL``: 12 panels on |phi| <= 12/kappa and 3 on each
-    remaining arc; ``kappa >= _KAPPA_FULL``: 12 panels on the window |phi| <= 12/kappa.
-    All points passed in must be in the same regime.
+    Regimes: ``kappa < _KAPPA_MID``: ``_N_UNIFORM`` panels on (-pi, pi) (weight scale
+    1/kappa >= 0.26); ``_KAPPA_MID <= kappa < _KAPPA_FULL``: ``_N_UNIFORM`` panels on
+    |phi| <= 12/kappa and ``_N_OUTER`` on each remaining arc; ``kappa >= _KAPPA_FULL``:
+    ``_N_UNIFORM`` panels on the window |phi| <= 12/kappa. [rad]
     """
-    n = kappa.size
-    t = np.linspace(-1.0, 1.0, _N_UNIFORM + 1)
-    if kappa[0] < _KAPPA_MID:
-        brk = np.broadcast_to(np.pi * t, (n, t.size))
-        return brk, np.full(n, 2.0 * np.pi / _N_UNIFORM), np.full(n, np.pi)
-    wc = _WIN / kappa
-    inner = wc[:, None] * t
+    with np.errstate(divide="ignore"):
+        wc = np.minimum(np.pi, _WIN / kappa)
+    full = kappa < _KAPPA_FULL
+    win = np.where(full, np.pi, wc)
     hu = 2.0 * wc / _N_UNIFORM
-    if kappa[0] >= _KAPPA_FULL:
-        return inner, hu, wc
-    o = np.linspace(0.0, 1.0, _N_OUTER + 1)[1:]
-    outer = wc[:, None] + (np.pi - wc)[:, None] * o
-    brk = np.concatenate([-outer[:, ::-1], inner, outer], axis=1)
-    return brk, np.maximum(hu, (np.pi - wc) / _N_OUTER), np.full(n, np.pi)
+    hu = np.where(full, np.maximum(hu, (np.pi - wc) / _N_OUTER), hu)
+    return wc, win, hu
 
 
-def _regime(kappa):
-    return np.where(kappa < _KAPPA_MID, 0, np.where(kappa < _KAPPA_FULL, 1, 2))
+def _uniform_breakpoints(kappa):
+    """Uniform breakpoints of every regime of :func:`_window` in one array. [rad]
+
+    The row layout is the same for all regimes (``_N_UNIFORM + 1 + 2 _N_OUTER``
+    breakpoints); where a regime has no outer arcs they collapse onto the window ends
+    (zero-width panels, dropped by :func:`_moments_gl`). Returns the breakpoints and
+    the window ``win``.
+    """
+    wc, win, _ = _window(kappa)
+    outer = np.minimum(wc[:, None] + (np.pi - wc)[:, None] * _T_OUTER, win[:, None])
+    brk = np.concatenate([-outer[:, ::-1], wc[:, None] * _T_UNIFORM, outer], axis=1)
+    return brk, win
+
+
+def _sincos_small(t):
+    """``sin(t), cos(t)`` for ``|t| <= 0.4`` by Taylor polynomials (error < 1e-18)."""
+    u = t * t
+    s = np.full_like(u, _SIN_TAYLOR[-1])
+    for a in _SIN_TAYLOR[-2::-1]:
+        s *= u
+        s += a
+    s *= t
+    c = np.full_like(u, _COS_TAYLOR[-1])
+    for a in _COS_TAYLOR[-2::-1]:
+        c *= u
+        c += a
+    return s, c
 
 
 def _moments_gl(kappa, beta, gamma, nj):
     """Raw moments (I0, I1, I2) by composite Gauss-Legendre in ``phi``; 1-D inputs.
 
-    All points must be in the same regime of :func:`_panels`. ``nj`` (an int >= 0) is
-    the number of graded breakpoints per side of each branch point. Processed in chunks
-    to bound memory.
+    ``nj`` (int array, >= 0) is the number of graded breakpoints per side of each branch
+    point, per point. The points may be in any regime of :func:`_window`: each point's
+    breakpoints are one row of a padded array (the padding collapses onto the window
+    ends); after sorting, the zero-width panels are dropped and the remaining panels of
+    all points are evaluated as one flat (panels, nodes) array and summed per point with
+    ``bincount``. Processed in chunks of points to bound memory.
     """
     npts = kappa.size
-    nbase = _N_UNIFORM + 1 + (2 * _N_OUTER if _regime(kappa[:1])[0] == 1 else 0)
-    npan = nbase - 1 + 5 * nj
+    njmax = int(nj.max())
+    npan = _N_UNIFORM + 2 * _N_OUTER + 5 * njmax
     chunk = max(1, _CHUNK_NODES // (npan * _GL_N))
-    out = [np.empty(npts) for _ in range(3)]
+    out = np.empty((3, npts))
     for lo in range(0, npts, chunk):
         sl = slice(lo, min(npts, lo + chunk))
         k, b, g = kappa[sl], beta[sl], gamma[sl]
-        base, _, win = _panels(k)
-        brk = [base]
-        if nj > 0:
+        brk, win = _uniform_breakpoints(k)
+        if njmax > 0:
             phr, eta = _branch_points(b, g)
             # copies phr + k pi: phr and c_in lie in [-pi, pi]; c_out lies just outside
             # and only its inner side matters (it limits the panels near the ends)
@@ -225,40 +264,49 @@ def _moments_gl(kappa, beta, gamma, nj):
             c_in = np.where(pos, phr - np.pi, phr + np.pi)[:, None]
             c_out = np.where(pos, phr + np.pi, phr - np.pi)[:, None]
             sgn_out = np.where(pos, -1.0, 1.0)[:, None]
-            steps = 0.5 * eta[:, None] * 2.0 ** np.arange(nj)
+            # graded steps (eta/2) _GRADE^j, j < nj; the unused ones are pushed outside
+            # the window, so that they collapse onto its ends
+            j = np.arange(njmax)
+            steps = np.where(j < nj[sl, None], 0.5 * eta[:, None] * _GRADE ** j, 4.0 * np.pi)
             phr = phr[:, None]
-            brk += [phr - steps, phr + steps, c_in - steps, c_in + steps,
-                    c_out + sgn_out * steps]
-        brk = np.concatenate(brk, axis=1)
-        brk = np.clip(brk, -win[:, None], win[:, None])
+            brk = np.concatenate([brk, phr - steps, phr + steps, c_in - steps,
+                                  c_in + steps, c_out + sgn_out * steps], axis=1)
+        np.clip(brk, -win[:, None], win[:, None], out=brk)
         brk.sort(axis=1)
-        mid = 0.5 * (brk[:, 1:] + brk[:, :-1])
         half = 0.5 * (brk[:, 1:] - brk[:, :-1])
-        phi = mid[:, :, None] + half[:, :, None] * _GL_X
-        sp = np.sin(phi)
-        cp = np.cos(phi)
-        kk = k[:, None, None]
-        if k[0] < _KAPPA_FULL:
-            # |kappa cos(phi)| < 9.5: f = exp(-kappa^2/2)/(2 pi) [1 + m Phi(m)/phi(m)],
-            # Phi(m)/phi(m) = sqrt(pi/2) erfcx(-m/sqrt(2)), finite for these m
-            m = kk * cp
-            f = (np.exp(-0.5 * kk * kk) / (2.0 * np.pi)) * (
-                1.0 + m * np.sqrt(0.5 * np.pi) * erfcx(m * (-1.0 / np.sqrt(2.0))))
-        else:
-            # window inside the front half-circle: cos(phi) > 0.3
-            m = kk * cp
-            ks = kk * sp
-            f = np.exp(-0.5 * kk * kk) / (2.0 * np.pi) + m * ndtr(m) * np.exp(
-                -0.5 * ks * ks) / _SQRT2PI
-        w = (half[:, :, None] * _GL_W) * f
-        e = np.arctan2(b[:, None, None] * sp, cp + g[:, None, None] * sp)
-        w = w.reshape(w.shape[0], -1)
-        e = e.reshape(e.shape[0], -1)
-        out[0][sl] = w.sum(axis=1)
-        we = w * e
-        out[1][sl] = we.sum(axis=1)
-        out[2][sl] = (we * e).sum(axis=1)
-    return tuple(out)
+        keep = half > 0.0
+        pid = np.nonzero(keep)[0]  # point of each kept panel (rows in order)
+        half = half[keep]
+        mid = (brk[:, :-1][keep] + half)[:, None]
+        # sin, cos at the nodes mid + half x: trig of the panel midpoint only (every
+        # panel lies inside a uniform one, so |half x| <= max(hu)/2 < 0.4)
+        ds, dc = _sincos_small(half[:, None] * _GL_X)
+        sm, cm = np.sin(mid), np.cos(mid)
+        sp = sm * dc
+        sp += cm * ds
+        cp = cm * dc
+        cp -= sm * ds
+        kk = k[pid, None]
+        # f sqrt(2 pi) = exp(-kappa^2/2)/sqrt(2 pi) + m Phi(m) exp(-(kappa sin)^2/2),
+        # m = kappa cos(phi): no overflow anywhere; for m < 0 the two terms cancel, but
+        # only to absolute errors of order 1e-16 exp(-kappa^2/2) (negligible)
+        m = kk * cp
+        f = ndtr(m)
+        f *= m
+        np.multiply(kk, sp, out=m)
+        m *= m
+        m *= -0.5
+        f *= np.exp(m, out=m)
+        f += np.exp(-0.5 * kk * kk) / _SQRT2PI
+        e = np.arctan2(b[pid, None] * sp, cp + g[pid, None] * sp)
+        wh = half * (1.0 / _SQRT2PI)
+        n = k.size
+        out[0, sl] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=n)
+        f *= e
+        out[1, sl] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=n)
+        f *= e
+        out[2, sl] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=n)
+    return out[0], out[1], out[2]
 
 
 def _raw_moments(u1, u2, s1, s2, r):
@@ -297,25 +345,23 @@ def _raw_moments(u1, u2, s1, s2, r):
         lo = ~hi
         if lo.any():
             k, b, g = kappa[lo], beta[lo], gamma[lo]
-            reg = _regime(k)
-            hu = np.empty(k.size)
-            for j in range(3):
-                sel = reg == j
-                if sel.any():
-                    hu[sel] = _panels(k[sel][:1])[1] if j == 0 else _panels(k[sel])[1]
+            _, _, hu = _window(k)
             _, eta = _branch_points(b, g)
-            # graded breakpoints (eta/2) 2^j, j < nj, reaching the widest uniform panel
+            # graded breakpoints (eta/2) _GRADE^j, j < nj, reaching the widest uniform panel
             with np.errstate(divide="ignore"):
-                nj = np.ceil(np.log2(np.maximum(2.0 * hu / eta, 1.0))).astype(int) + 1
+                nj = np.ceil(np.log(np.maximum(2.0 * hu / eta, 1.0)) / np.log(_GRADE))
+            nj = nj.astype(int) + 1
             nj = np.where(eta >= 2.0 * hu, 0, np.minimum(nj, _J_MAX))
             idx = np.flatnonzero(lo)
             r0 = np.empty(idx.size)
             r1 = np.empty(idx.size)
             r2 = np.empty(idx.size)
-            key = nj * 3 + reg
+            # one group for nj <= _NJ_GROUP (all points of usual noise shapes), then
+            # groups of _NJ_GROUP: bounds the padding of the breakpoint rows
+            key = np.maximum(nj - 1, 0) // _NJ_GROUP
             for kv in np.unique(key):
                 sel = key == kv
-                r0[sel], r1[sel], r2[sel] = _moments_gl(k[sel], b[sel], g[sel], int(kv // 3))
+                r0[sel], r1[sel], r2[sel] = _moments_gl(k[sel], b[sel], g[sel], nj[sel])
             i0[idx], i1[idx], i2[idx] = r0, r1, r2
     return i0.reshape(shape), i1.reshape(shape), i2.reshape(shape)
 
