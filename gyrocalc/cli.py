@@ -525,7 +525,7 @@ def _write_rows(output, writer):
 
         write_atomic(output, writer=writer)
     else:
-        writer(click.get_text_stream("stdout"))
+        writer(sys.stdout)
 
 
 # ---------------------------------------------------------------------------------------
