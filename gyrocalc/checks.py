@@ -51,11 +51,9 @@ from typing import Annotated
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import SpecError, UnitError
+from ._models import PositiveInt, PositiveNumber, PositiveVoltage
 from .spec import (
     KeyedValueError,
-    PositiveInt,
-    PositiveNumber,
-    PositiveVoltage,
     SourceMap,
     Spec,
     apply_overrides,

@@ -6,12 +6,9 @@ renderers, so machine-readable output starts faster.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 from .units import format_angle, format_quantity
@@ -65,6 +62,9 @@ def _csv_cell(v):
 
 def rows_to_csv(rows, keys) -> str:
     """CSV text with a header of ``keys`` and one line per mapping in ``rows``."""
+    import csv
+    import io
+
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(keys)
@@ -80,6 +80,8 @@ def write_atomic(path: str | Path, text: str | None = None, *, writer=None, bina
     bytes when ``binary``). On any exception (including KeyboardInterrupt) the
     temporary file is removed and the target is left untouched.
     """
+    import tempfile
+
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
     try:

@@ -1,34 +1,26 @@
 """The YAML spec: strict models, defaults, line-accurate errors and the JSON Schema.
 
 A spec is read with :func:`load_spec` (a file, the packaged default, or a mapping),
-optionally patched by ``--set key=value`` overrides, and validated by the pydantic v2
-models below, which forbid unknown keys. Every failure becomes a :class:`SpecError`
-naming file, line, dotted key, the value as written and what was expected::
+optionally patched by ``--set key=value`` overrides, and validated into the frozen
+dataclass :class:`Spec`. The section dataclasses here declare the keys, defaults and
+checks; :mod:`gyrocalc._models` builds strict pydantic v2 models from them (unknown keys
+forbidden) that decide anything the pydantic-free fast path declines and give the JSON
+Schema. Every failure becomes a :class:`SpecError` naming file, line, dotted key, the
+value as written and what was expected::
 
     error: design.yaml:7: amplitude.min: must be below amplitude.max (2 V), got 5 V
 
-Quantities are parsed by :mod:`gyrocalc.units`; the model holds SI floats.
+Quantities are parsed by :mod:`gyrocalc.units`; the dataclasses hold SI floats.
 """
 
 from __future__ import annotations
 
-import difflib
 import math
-from dataclasses import dataclass
-from importlib import resources
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
 import yaml
-from pydantic import (
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
-    Field,
-    ValidationError,
-    WithJsonSchema,
-    model_validator,
-)
 
 from .errors import SpecError, UnitError
 from .units import Level, expected_text, format_quantity, parse_level, parse_quantity
@@ -64,16 +56,8 @@ class KeyedValueError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------
-# Field types: strings with units in, SI floats out.
-
-
-def _quantity_schema(kind: str, description: str) -> WithJsonSchema:
-    return WithJsonSchema(
-        {
-            "anyOf": [{"type": "number"}, {"type": "string"}],
-            "description": f"{description}; {expected_text(kind)}, a bare number is SI",
-        }
-    )
+# Field checks: values as written in, SI values out. The same functions serve the fast
+# path below and, through gyrocalc._models, the pydantic models.
 
 
 def _positive(kind: str):
@@ -203,132 +187,153 @@ def _noise_reference(v: object) -> str:
     raise UnitError(f"expected one of {', '.join(repr(x) for x in NOISE_REFERENCES)}, got {v!r}")
 
 
-PositiveAngle = Annotated[float, BeforeValidator(_positive("angle")),
-                          _quantity_schema("angle", "allowed angle error")]
-PositiveVoltage = Annotated[float, BeforeValidator(_positive("voltage")),
-                            _quantity_schema("voltage", "a voltage")]
-PositiveFrequency = Annotated[float, BeforeValidator(_positive("frequency")),
-                              _quantity_schema("frequency", "a bandwidth")]
-Correlation = Annotated[float, BeforeValidator(_correlation),
-                        WithJsonSchema({"type": "number", "exclusiveMinimum": -1, "exclusiveMaximum": 1})]
-PositiveNumber = Annotated[float, BeforeValidator(_positive_number),
-                           WithJsonSchema({"type": "number", "exclusiveMinimum": 0})]
-NonNegativeNumber = Annotated[float, BeforeValidator(_nonnegative_number),
-                              WithJsonSchema({"type": "number", "minimum": 0})]
-PositiveInt = Annotated[int, BeforeValidator(_positive_int),
-                        WithJsonSchema({"type": "integer", "minimum": 1})]
-LevelField = Annotated[Level, BeforeValidator(_level), WithJsonSchema({
-    "anyOf": [{"type": "string", "pattern": r"^\s*[0-9.eE+-]+\s*(sigma|σ)\s*$"},
-              {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1}],
-    "description": "'k sigma' or a two-sided coverage probability such as 0.9973"})]
-_LEVEL_SCHEMA = {"anyOf": [{"type": "number"}, {"type": "string"}]}
-NoiseFloors = Annotated[tuple[float, ...], BeforeValidator(_noise_floors), WithJsonSchema({
-    "description": "noise floor(s) in dB against noise_reference: one level ('-100 dB'), "
-                   "a list, or a range {from, to, step}",
-    "anyOf": [
-        _LEVEL_SCHEMA,
-        {"type": "array", "items": _LEVEL_SCHEMA, "minItems": 1},
-        {"type": "object", "required": ["from", "to"], "additionalProperties": False,
-         "properties": {"from": _LEVEL_SCHEMA, "to": _LEVEL_SCHEMA, "step": _LEVEL_SCHEMA,
-                        "num": {"type": "integer", "minimum": 1}}},
-    ]})]
-NoiseReference = Annotated[str, BeforeValidator(_noise_reference),
-                           WithJsonSchema({"enum": list(NOISE_REFERENCES)})]
+def _choice(*options: str):
+    def check(v: object) -> str:
+        if v in options:
+            return v
+        expected = " or ".join(repr(o) for o in options) if len(options) == 2 else \
+            "one of " + ", ".join(repr(o) for o in options)
+        raise UnitError(f"expected {expected}, got {v!r}")
+
+    return check
 
 
-class _Strict(BaseModel):
-    # defer_build: the validators are built once, for Spec, at the first validation,
-    # instead of once per model at import (~40 ms of start-up)
-    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True, defer_build=True)
+_NUMBER = {"anyOf": [{"type": "number"}, {"type": "string"}]}
 
 
-class Target(_Strict):
+def _quantity(kind: str, description: str) -> dict:
+    return {"anyOf": [{"type": "number"}, {"type": "string"}],
+            "description": f"{description}; {expected_text(kind)}, a bare number is SI"}
+
+
+def _f(check, description: str = "", *, schema: dict, default=MISSING, nullable: bool = False):
+    """A spec field: its check, JSON Schema and default (MISSING: required)."""
+    schema = dict(schema)
+    if description:
+        schema["description"] = description + (f" — {schema['description']}" if "description" in schema else "")
+    meta = {"check": check, "schema": schema, "nullable": nullable}
+    return field(default=default, metadata=meta)
+
+
+def _section(cls, required: bool = False):
+    """A nested section of the spec (a mapping in YAML)."""
+    meta = {"section": cls}
+    return field(metadata=meta) if required else field(default_factory=cls, metadata=meta)
+
+
+_ONE_SIGMA = parse_level("1 sigma")
+
+
+# Each section is a frozen dataclass; its fields carry their checks. `_check` methods
+# hold the rules across fields; they raise KeyedValueError naming the key.
+
+
+@dataclass(frozen=True, kw_only=True)
+class Target:
     """The angle-accuracy target."""
 
-    angle_error: PositiveAngle = Field(description="allowed angle error at `level` [rad]")
-    level: LevelField = Field(default_factory=lambda: parse_level("1 sigma"))
-    angle: Literal["electrical", "rotation"] = Field(
-        default="electrical",
-        description="electrical: the seed's alpha; rotation: the case rotation psi, alpha = n K psi")
+    angle_error: float = _f(_positive("angle"), "allowed angle error at `level` [rad]",
+                            schema=_quantity("angle", "allowed angle error"))
+    level: Level = _f(_level, "'k sigma' or a two-sided coverage probability such as 0.9973",
+                      default=_ONE_SIGMA, schema={"default": "1 sigma", "anyOf": [
+                          {"type": "string", "pattern": r"^\s*[0-9.eE+-]+\s*(sigma|σ)\s*$"},
+                          {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1}]})
+    angle: str = _f(_choice("electrical", "rotation"),
+                    "electrical: the seed's alpha; rotation: the case rotation psi, alpha = n K psi",
+                    default="electrical", schema={"type": "string", "enum": ["electrical", "rotation"]})
 
-    @model_validator(mode="after")
-    def _below_half_turn(self):
+    def _check(self):
         if self.angle_error >= math.pi:
             raise KeyedValueError("angle_error", f"must be below 180 deg (any angle is within 180 deg), "
                                   f"got {math.degrees(self.angle_error):g} deg")
-        return self
 
 
-class Sensor(_Strict):
+@dataclass(frozen=True, kw_only=True)
+class Sensor:
     """Resonator data used to convert a rotation-angle target (DESIGN.md section 1)."""
 
-    mode_number: PositiveInt = 2
-    angular_gain: PositiveNumber = Field(default=0.277, description="Bryan's angular gain K, 0 < K <= 1")
+    mode_number: int = _f(_positive_int, default=2, schema={"type": "integer", "minimum": 1})
+    angular_gain: float = _f(_positive_number, "Bryan's angular gain K, 0 < K <= 1", default=0.277,
+                             schema={"type": "number", "exclusiveMinimum": 0})
 
-    @model_validator(mode="after")
-    def _bryan_factor(self):
+    def _check(self):
         if self.angular_gain > 1:
             raise KeyedValueError("angular_gain", f"Bryan's factor is at most 1 (0.277 for a hemisphere at n = 2), "
                                   f"got {self.angular_gain:g}")
-        return self
 
 
-class Amplitude(_Strict):
+@dataclass(frozen=True, kw_only=True)
+class Amplitude:
     """Envelope amplitude range at the input stage (pick-off). [V]"""
 
-    min: PositiveVoltage
-    max: PositiveVoltage
+    min: float = _f(_positive("voltage"), schema=_quantity("voltage", "a voltage"))
+    max: float = _f(_positive("voltage"), schema=_quantity("voltage", "a voltage"))
 
-    @model_validator(mode="after")
-    def _ordered(self):
+    def _check(self):
         if self.min > self.max:
             raise KeyedValueError("min", f"must be below amplitude.max ({format_quantity(self.max, 'V')}), "
                                   f"got {format_quantity(self.min, 'V')}")
-        return self
 
 
-class Adc(_Strict):
+@dataclass(frozen=True, kw_only=True)
+class Adc:
     """The ADC: bipolar, spanning -full_scale..+full_scale."""
 
-    full_scale: PositiveVoltage | None = Field(
-        default=None, description="peak input [V]; default front_end.gain * amplitude.max")
-    enob_loss: NonNegativeNumber = Field(default=0.0, description="bits lost to non-idealities")
-    samples_per_estimate: PositiveInt = Field(default=1, description="M samples per envelope estimate")
+    full_scale: float | None = _f(_positive("voltage"), "peak input [V]; default front_end.gain * amplitude.max",
+                                  default=None, nullable=True, schema=_quantity("voltage", "a voltage"))
+    enob_loss: float = _f(_nonnegative_number, "bits lost to non-idealities", default=0.0,
+                          schema={"type": "number", "minimum": 0})
+    samples_per_estimate: int = _f(_positive_int, "M samples per envelope estimate", default=1,
+                                   schema={"type": "integer", "minimum": 1})
 
 
-class FrontEnd(_Strict):
+@dataclass(frozen=True, kw_only=True)
+class FrontEnd:
     """The analog front end between pick-off and ADC."""
 
-    gain: PositiveNumber = Field(default=1.0, description="V/V from pick-off to ADC input")
-    bandwidth: PositiveFrequency | None = Field(
-        default=None, description="noise bandwidth [Hz]; adds sensitivity as a density")
+    gain: float = _f(_positive_number, "V/V from pick-off to ADC input", default=1.0,
+                     schema={"type": "number", "exclusiveMinimum": 0})
+    bandwidth: float | None = _f(_positive("frequency"), "noise bandwidth [Hz]; adds sensitivity as a density",
+                                 default=None, nullable=True, schema=_quantity("frequency", "a bandwidth"))
 
 
-class Spec(_Strict):
+@dataclass(frozen=True, kw_only=True)
+class Spec:
     """A gyrocalc spec: target, amplitudes, noise and read-out chain (SI units inside)."""
 
-    target: Target
-    sensor: Sensor = Field(default_factory=Sensor)
-    amplitude: Amplitude
-    noise_floor: NoiseFloors
-    noise_reference: NoiseReference = "full_scale"
-    correlation: Correlation
-    channel_noise_ratio: PositiveNumber = Field(default=1.0, description="s2/s1")
-    adc: Adc = Field(default_factory=Adc)
-    front_end: FrontEnd = Field(default_factory=FrontEnd)
+    # Built by validate_spec / load_spec; the fields mirror the YAML keys.
 
-    @model_validator(mode="after")
-    def _consistent(self):
-        if self.target_electrical_rad >= math.pi:
+    target: Target = _section(Target, required=True)
+    sensor: Sensor = _section(Sensor)
+    amplitude: Amplitude = _section(Amplitude, required=True)
+    noise_floor: tuple[float, ...] = _f(_noise_floors, schema={
+        "description": "noise floor(s) in dB against noise_reference: one level ('-100 dB'), "
+                       "a list, or a range {from, to, step}",
+        "anyOf": [
+            _NUMBER,
+            {"type": "array", "items": _NUMBER, "minItems": 1},
+            {"type": "object", "required": ["from", "to"], "additionalProperties": False,
+             "properties": {"from": _NUMBER, "to": _NUMBER, "step": _NUMBER,
+                            "num": {"type": "integer", "minimum": 1}}},
+        ]})
+    noise_reference: str = _f(_noise_reference, default="full_scale",
+                              schema={"type": "string", "enum": list(NOISE_REFERENCES)})
+    correlation: float = _f(_correlation, schema={"type": "number", "exclusiveMinimum": -1, "exclusiveMaximum": 1})
+    channel_noise_ratio: float = _f(_positive_number, "s2/s1", default=1.0,
+                                    schema={"type": "number", "exclusiveMinimum": 0})
+    adc: Adc = _section(Adc)
+    front_end: FrontEnd = _section(FrontEnd)
+
+    def _check(self):
+        if _electrical(self.target, self.sensor) >= math.pi:
             raise KeyedValueError("target.angle_error", "the electrical target n K psi must be below 180 deg, got "
-                                  f"{math.degrees(self.target_electrical_rad):g} deg")
+                                  f"{math.degrees(_electrical(self.target, self.sensor)):g} deg")
         if self.noise_reference == "full_scale":
             for i, nf in enumerate(self.noise_floor):
                 if nf > 0:
                     key = "" if len(self.noise_floor) == 1 else f"[{i}]"
                     raise KeyedValueError(f"noise_floor{key}", f"a noise floor in dBFS must be 0 dB or below, "
                                           f"got {nf:g} dB", f"{nf:g} dB")
-        return self
 
     # ---- derived values, SI, referred to the ADC input unless named otherwise -------------
     @property
@@ -340,10 +345,7 @@ class Spec(_Strict):
     @property
     def target_electrical_rad(self) -> float:
         """Allowed electrical-angle error at the target level, alpha* = n K psi*. [rad]"""
-        t = self.target.angle_error
-        if self.target.angle == "rotation":
-            return self.sensor.mode_number * self.sensor.angular_gain * t
-        return t
+        return _electrical(self.target, self.sensor)
 
     @property
     def target_sigma_rad(self) -> float:
@@ -360,6 +362,54 @@ class Spec(_Strict):
             "min_amplitude": g * self.amplitude.min,
             "1 V": 1.0,
         }[self.noise_reference]
+
+
+def _electrical(target, sensor) -> float:
+    """alpha* = n K psi* for a rotation target, else the target itself. [rad]"""
+    if target.angle == "rotation":
+        return sensor.mode_number * sensor.angular_gain * target.angle_error
+    return target.angle_error
+
+
+SECTIONS = (Target, Sensor, Amplitude, Adc, FrontEnd, Spec)
+
+
+class _NotFast(Exception):
+    """The fast path declines: the pydantic models decide (and word the error)."""
+
+
+def _build_fast(cls, data):
+    """Validate a mapping against a section without pydantic; _NotFast on any doubt."""
+    if not isinstance(data, dict):
+        raise _NotFast
+    known = {f.name: f for f in fields(cls)}
+    if any(k not in known for k in data):
+        raise _NotFast
+    kwargs = {}
+    for name, f in known.items():
+        if name not in data:
+            if f.default is MISSING and f.default_factory is MISSING:
+                raise _NotFast
+            continue
+        v = data[name]
+        md = f.metadata
+        if "section" in md:
+            kwargs[name] = _build_fast(md["section"], v)
+        elif v is None and md["nullable"]:
+            kwargs[name] = None
+        else:
+            try:
+                kwargs[name] = md["check"](v)
+            except ValueError:
+                raise _NotFast from None
+    obj = cls(**kwargs)
+    check = getattr(obj, "_check", None)
+    if check is not None:
+        try:
+            check()
+        except ValueError:
+            raise _NotFast from None
+    return obj
 
 
 # ---------------------------------------------------------------------------------------
@@ -430,7 +480,7 @@ def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
 def load_document(path: str | Path | None) -> tuple[dict, SourceMap]:
     """Read a YAML spec file (or the packaged default) into a mapping and its line map."""
     if path is None:
-        text = resources.files("gyrocalc").joinpath("data/default.yaml").read_text(encoding="utf-8")
+        text = (Path(__file__).parent / "data" / "default.yaml").read_text(encoding="utf-8")
         file = DEFAULT_SPEC
     else:
         file = str(path)
@@ -502,100 +552,33 @@ def _deep_copy(v):
 
 
 # ---------------------------------------------------------------------------------------
-# Validation errors -> SpecError
+# Validation
 
 
 def _did_you_mean(key: str, candidates) -> str:
+    import difflib
+
     close = difflib.get_close_matches(key, list(candidates), n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def _model_at(path: tuple) -> type[BaseModel] | None:
-    model: Any = Spec
-    for p in path:
-        field = model.model_fields.get(p) if isinstance(p, str) else None
-        if field is None:
-            return None
-        ann = field.annotation
-        candidates = [ann, *getattr(ann, "__args__", ())]
-        model = next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None)
-        if model is None:
-            return None
-    return model
-
-
-def _show(value: object) -> str:
-    if isinstance(value, str):
-        return repr(value)
-    if isinstance(value, float):
-        return f"{value:g}"
-    return str(value)
-
-
-def _get(data: object, path: tuple) -> object:
-    for p in path:
-        if isinstance(data, dict) and p in data:
-            data = data[p]
-        elif isinstance(data, list) and isinstance(p, int) and p < len(data):
-            data = data[p]
-        else:
-            return None
-    return data
-
-
-def _translate(exc: ValidationError, data: dict, where: SourceMap) -> SpecError:
-    errors = exc.errors(include_url=False)
-    # a misspelt key also shows up as a missing one: report the misspelling
-    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
-    loc = tuple(err["loc"])
-    kind = err["type"]
-    value = err.get("input")
-    ctx_error = (err.get("ctx") or {}).get("error")
-    if isinstance(ctx_error, KeyedValueError):
-        sub = tuple(int(p[1:-1]) if p.startswith("[") else p
-                    for p in ctx_error.key.replace("[", ".[").split(".") if p)
-        loc = loc + sub
-        value = ctx_error.value if ctx_error.value is not None else _get(data, loc)
-        message = str(ctx_error)
-    elif kind == "extra_forbidden":
-        model = _model_at(loc[:-1])
-        names = list(model.model_fields) if model else []
-        message = (f"unknown key{_did_you_mean(str(loc[-1]), names)}"
-                   + (f" (known keys: {', '.join(names)})" if names else ""))
-        value = None
-    elif kind == "missing":
-        message = "required key is missing"
-        model = _model_at(loc)
-        if model is not None:
-            message += f" (a mapping with {', '.join(k for k, f in model.model_fields.items() if f.is_required())})"
-        value = None
-    elif kind in ("model_type", "model_attributes_type", "dict_type"):
-        model = _model_at(loc)
-        keys = ", ".join(model.model_fields) if model else ""
-        message = f"expected a mapping with keys {keys}, got {_show(value)}"
-        value = None
-    elif kind == "literal_error":
-        message = f"expected {err['ctx']['expected']}, got {_show(value)}"
-        value = None
-    elif ctx_error is not None:
-        message = str(ctx_error)
-        value = None
-    else:
-        message = f"{err['msg']}, got {_show(value)}"
-        value = None
-    # pydantic reports errors of model validators at the model; point to the key itself
-    key = ".".join(f"[{p}]" if isinstance(p, int) else p for p in loc).replace(".[", "[")
-    file, line = where.locate(loc)
-    return SpecError(message, file=file, line=line, key=key or None, value=value)
-
-
 def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
-    """Validate a spec mapping, raising :class:`SpecError` located in the source."""
+    """Validate a spec mapping, raising :class:`SpecError` located in the source.
+
+    The section dataclasses below define the keys, defaults and checks; the strict
+    pydantic v2 models of :mod:`gyrocalc._models` are built from them. A spec is first
+    tried on a fast path that applies the same checks without importing pydantic (its
+    import and model build cost more start-up than all the rest of a terminal query);
+    anything the fast path doubts goes to the pydantic models, which decide and word the
+    error. A property test checks that the two agree on random and mutated specs.
+    """
     where = where or SourceMap("<spec>", {(): ("<spec>", None)})
     try:
-        return Spec.model_validate(data)
-    except ValidationError as exc:
-        raise _translate(exc, data, where) from None
+        return _build_fast(Spec, data)
+    except _NotFast:
+        from ._models import validate_with_pydantic
+
+        return validate_with_pydantic(data, where)
 
 
 def load_spec(path: str | Path | None = None, overrides=(), *, extra_blocks=()) -> Spec:
@@ -624,7 +607,9 @@ def load_with_blocks(path, overrides=(), *, extra_blocks=()):
 
 def spec_json_schema() -> dict:
     """JSON Schema of the spec file, for editors (yaml-language-server)."""
-    schema = Spec.model_json_schema(mode="validation")
+    from ._models import SpecModel
+
+    schema = SpecModel.model_json_schema(mode="validation")
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = "gyrocalc spec"
     # Sweep and design files are specs with one more block; accept them here so an

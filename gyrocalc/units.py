@@ -91,7 +91,8 @@ def _describe(value: object) -> str:
 def expected_text(kind: str) -> str:
     """The "expected ..." part of an error message for a quantity of ``kind``."""
     _, _, example = KINDS[kind]
-    return f"expected a {kind} such as '{example}' (units: {_SHOWN[kind]})"
+    article = "an" if kind[0] in "aeiou" else "a"
+    return f"expected {article} {kind} such as '{example}' (units: {_SHOWN[kind]})"
 
 
 def _unit_kind(unit: str) -> str | None:
