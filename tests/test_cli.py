@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from gyrocalc.cli import main
 from gyrocalc.spec import spec_json_schema
+from mutations import apply, key_paths, mutations
 
 ROOT = Path(__file__).resolve().parent.parent
 BASELINE = str(ROOT / "configs" / "hrg-baseline.yaml")
@@ -112,43 +113,12 @@ def test_traceback_flag_reraises():
 
 
 SPEC = yaml.safe_load(Path(BASELINE).read_text())
-VALUES = st.one_of(
-    st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
-    st.text(max_size=12), st.sampled_from(["1 V", "-3 dB", "3 deg", "0 V", "-1 mV", "5 nV/sqrt(Hz)", "1 sigma",
-                                           "0.9973", "nan V", "1e400 V", "..", "{from: 1}"]),
-    st.lists(st.sampled_from(["-80 dB", 3, "x"]), max_size=3),
-    st.dictionaries(st.sampled_from(["from", "to", "step", "num", "min", "max", "x"]),
-                    st.sampled_from(["-80 dB", "-90 dB", "1 dB", 0, "1 V", 2]), max_size=4),
-)
-
-
-def _paths(d, prefix=()):
-    for k, v in d.items():
-        yield prefix + (k,)
-        if isinstance(v, dict):
-            yield from _paths(v, prefix + (k,))
-
-
-PATHS = list(_paths(SPEC))
 
 
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(mutations=st.lists(st.tuples(st.sampled_from(PATHS + [("extra",), ("target", "typo")]),
-                                    st.one_of(VALUES, st.just("__delete__"))), min_size=1, max_size=3))
-def test_mutated_specs_never_traceback(tmp_path, mutations):
-    import copy
-
-    d = copy.deepcopy(SPEC)
-    for path, value in mutations:
-        node = d
-        for p in path[:-1]:
-            if not isinstance(node.get(p), dict):
-                node[p] = {}
-            node = node[p]
-        if value == "__delete__":
-            node.pop(path[-1], None)
-        else:
-            node[path[-1]] = value
+@given(muts=mutations(key_paths(SPEC), min_size=1))
+def test_mutated_specs_never_traceback(tmp_path, muts):
+    d = apply(SPEC, muts)
     p = tmp_path / "fuzz.yaml"
     p.write_text(yaml.safe_dump(d), encoding="utf-8")
     r = CliRunner().invoke(main, ["solve", str(p), "--format", "json"])

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 import yaml
 from hypothesis import given, settings
+from mutations import apply, key_paths, mutations
 
 from gyrocalc.errors import SpecError
 from gyrocalc.spec import load_spec, spec_json_schema
@@ -145,52 +146,18 @@ def test_json_schema_describes_the_keys():
 # The fast path (no pydantic import) and the pydantic models must agree
 
 
-def _mutated_specs():
-    from hypothesis import strategies as st
-
-    base = yaml.safe_load(GOOD + "adc:\n  full_scale: 2.5 V\nfront_end:\n  bandwidth: 100 Hz\n")
-    paths = [("target", "angle_error"), ("target", "level"), ("target", "angle"), ("amplitude", "min"),
-             ("amplitude", "max"), ("noise_floor",), ("correlation",), ("noise_reference",),
-             ("channel_noise_ratio",), ("adc", "full_scale"), ("adc", "enob_loss"), ("adc", "samples_per_estimate"),
-             ("front_end", "gain"), ("front_end", "bandwidth"), ("sensor", "mode_number"),
-             ("sensor", "angular_gain"), ("adc",), ("sensor",), ("target", "typo"), ("extra",)]
-    values = st.one_of(
-        st.none(), st.booleans(), st.integers(-5, 5), st.floats(allow_nan=True, allow_infinity=True),
-        st.sampled_from(["1 V", "-3 dB", "3 deg", "0 V", "5 mV", "100 Hz", "3 sigma", "0.9973", "rotation",
-                         "max_amplitude", "1 V", "2 arcsec", "-120 dB", "1e-3", "x"]),
-        st.lists(st.sampled_from(["-80 dB", "-100 dB", 3, "x"]), max_size=3),
-        st.dictionaries(st.sampled_from(["from", "to", "step", "num", "min", "max"]),
-                        st.sampled_from(["-80 dB", "-90 dB", "1 dB", 2, "1 V"]), max_size=4),
-    )
-    return st.builds(lambda muts: (base, muts),
-                     st.lists(st.tuples(st.sampled_from(paths), st.one_of(values, st.just("__delete__"))),
-                              max_size=3))
-
-
-def _apply(base, muts):
-    import copy
-
-    d = copy.deepcopy(base)
-    for path, value in muts:
-        node = d
-        for p in path[:-1]:
-            if not isinstance(node.get(p), dict):
-                node[p] = {}
-            node = node[p]
-        if value == "__delete__":
-            node.pop(path[-1], None)
-        else:
-            node[path[-1]] = value
-    return d
+FAST_BASE = yaml.safe_load(GOOD + "adc:\n  full_scale: 2.5 V\nfront_end:\n  bandwidth: 100 Hz\n")
 
 
 @settings(max_examples=300, deadline=None)
-@given(case=_mutated_specs())
-def test_fast_path_agrees_with_the_pydantic_models(case):
+@given(muts=mutations([*key_paths(FAST_BASE), ("sensor", "mode_number"), ("sensor", "angular_gain"),
+                       ("target", "level"), ("target", "angle"), ("noise_reference",), ("channel_noise_ratio",),
+                       ("adc", "enob_loss"), ("adc", "samples_per_estimate"), ("front_end", "gain")]))
+def test_fast_path_agrees_with_the_pydantic_models(muts):
     from gyrocalc._models import validate_with_pydantic
     from gyrocalc.spec import SourceMap, Spec, _build_fast, _NotFast
 
-    data = _apply(*case)
+    data = apply(FAST_BASE, muts)
     try:
         fast = _build_fast(Spec, data)
     except _NotFast:

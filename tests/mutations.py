@@ -1,0 +1,48 @@
+"""Hypothesis strategies that mutate a valid spec: shared by the CLI and spec fuzz tests."""
+
+import copy
+
+from hypothesis import strategies as st
+
+DELETE = "__delete__"
+
+VALUES = st.one_of(
+    st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12),
+    st.sampled_from(["1 V", "-3 dB", "3 deg", "0 V", "-1 mV", "5 mV", "5 nV/sqrt(Hz)", "100 Hz", "1 sigma",
+                     "3 sigma", "0.9973", "rotation", "max_amplitude", "2 arcsec", "-120 dB", "nan V",
+                     "1e400 V", "..", "{from: 1}", "x"]),
+    st.lists(st.sampled_from(["-80 dB", "-100 dB", 3, "x"]), max_size=3),
+    st.dictionaries(st.sampled_from(["from", "to", "step", "num", "min", "max", "x"]),
+                    st.sampled_from(["-80 dB", "-90 dB", "1 dB", 0, "1 V", 2]), max_size=4),
+)
+
+
+def key_paths(d, prefix=()):
+    """Every key path of a nested mapping, parents before children."""
+    for k, v in d.items():
+        yield prefix + (k,)
+        if isinstance(v, dict):
+            yield from key_paths(v, prefix + (k,))
+
+
+def mutations(paths, min_size=0):
+    """Lists of (key path, new value or DELETE)."""
+    return st.lists(st.tuples(st.sampled_from(list(paths) + [("extra",), ("target", "typo")]),
+                              st.one_of(VALUES, st.just(DELETE))), min_size=min_size, max_size=3)
+
+
+def apply(base: dict, muts) -> dict:
+    """A deep copy of ``base`` with the mutations applied."""
+    d = copy.deepcopy(base)
+    for path, value in muts:
+        node = d
+        for p in path[:-1]:
+            if not isinstance(node.get(p), dict):
+                node[p] = {}
+            node = node[p]
+        if value == DELETE:
+            node.pop(path[-1], None)
+        else:
+            node[path[-1]] = value
+    return d
