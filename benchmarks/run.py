@@ -266,7 +266,7 @@ def bench_solve(quick, repeat):
     variants = [("python -m gyrocalc", [sys.executable, "-m", "gyrocalc", *args])]
     on_path = shutil.which("gyrocalc")
     if on_path:
-        variants.append((f"gyrocalc on PATH", [on_path, *args]))
+        variants.append(("gyrocalc on PATH", [on_path, *args]))
     beside = Path(sys.executable).with_name("gyrocalc")
     if beside.exists() and (not on_path or Path(on_path).resolve() != beside.resolve()):
         variants.append(("gyrocalc beside python", [str(beside), *args]))

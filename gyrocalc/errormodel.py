@@ -196,7 +196,6 @@ def crb_variance_known_amplitude(u1, u2, s1, s2, r):
     for s1 = s2 = s: s^2 (1 - r^2) / (A^2 (1 + r sin 2a)).
     """
     u1, u2, s1, s2, r = _arrays(u1, u2, s1, s2, r)
-    a2 = u1 * u1 + u2 * u2
     # A^2 cos^2 a = U2^2, A^2 sin^2 a = U1^2, A^2 sin 2a = 2 U1 U2
     denom = s2 * s2 * u2 * u2 + s1 * s1 * u1 * u1 + 2.0 * r * s1 * s2 * u1 * u2
     return (s1 * s1) * (s2 * s2) * (1.0 - r * r) / denom

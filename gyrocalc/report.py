@@ -254,8 +254,6 @@ def simulate_table(data: dict, console) -> None:
 
 
 def _fmt_value(value: float, unit: str) -> str:
-    from .units import format_angle, format_quantity
-
     if unit == "rad":
         return format_angle(value)
     if unit == "%":
