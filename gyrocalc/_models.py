@@ -39,7 +39,7 @@ from .spec import (
 )
 from .units import Level
 
-__all__ = ["SpecModel", "validate_with_pydantic", "PositiveVoltage", "PositiveNumber", "PositiveInt"]
+__all__ = ["SpecModel", "validate_with_pydantic", "translate_error", "PositiveVoltage", "PositiveNumber", "PositiveInt"]
 
 _CONFIG = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
 
@@ -106,7 +106,7 @@ def validate_with_pydantic(data: dict, where: SourceMap) -> Spec:
     try:
         model = SpecModel.model_validate(data)
     except ValidationError as exc:
-        raise _translate(exc, data, where) from None
+        raise translate_error(exc, data, where) from None
     return _to_dataclass(Spec, model)
 
 
@@ -114,8 +114,8 @@ def validate_with_pydantic(data: dict, where: SourceMap) -> Spec:
 # Validation errors -> SpecError
 
 
-def _model_at(path: tuple) -> type[BaseModel] | None:
-    model: Any = SpecModel
+def _model_at(path: tuple, root: type[BaseModel]) -> type[BaseModel] | None:
+    model: Any = root
     for p in path:
         field = model.model_fields.get(p) if isinstance(p, str) else None
         if field is None:
@@ -147,7 +147,14 @@ def _get(data: object, path: tuple) -> object:
     return data
 
 
-def _translate(exc: ValidationError, data: dict, where: SourceMap) -> SpecError:
+def translate_error(exc: ValidationError, data: dict, where: SourceMap, *, root: type[BaseModel] = None,
+                    prefix: tuple = ()) -> SpecError:
+    """The first error of a pydantic validation as a located one-line :class:`SpecError`.
+
+    ``root`` is the model that validated ``data`` (default the spec), found at key path
+    ``prefix`` of the document (e.g. ``("design",)``).
+    """
+    root = root or SpecModel
     errors = exc.errors(include_url=False)
     # a misspelt key also shows up as a missing one: report the misspelling
     err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
@@ -162,19 +169,19 @@ def _translate(exc: ValidationError, data: dict, where: SourceMap) -> SpecError:
         value = ctx_error.value if ctx_error.value is not None else _get(data, loc)
         message = str(ctx_error)
     elif kind == "extra_forbidden":
-        model = _model_at(loc[:-1])
+        model = _model_at(loc[:-1], root)
         names = list(model.model_fields) if model else []
         message = (f"unknown key{_did_you_mean(str(loc[-1]), names)}"
                    + (f" (known keys: {', '.join(names)})" if names else ""))
         value = None
     elif kind == "missing":
         message = "required key is missing"
-        model = _model_at(loc)
+        model = _model_at(loc, root)
         if model is not None:
             message += f" (a mapping with {', '.join(k for k, f in model.model_fields.items() if f.is_required())})"
         value = None
     elif kind in ("model_type", "model_attributes_type", "dict_type"):
-        model = _model_at(loc)
+        model = _model_at(loc, root)
         keys = ", ".join(model.model_fields) if model else ""
         message = f"expected a mapping with keys {keys}, got {_show(value)}"
         value = None
@@ -188,6 +195,7 @@ def _translate(exc: ValidationError, data: dict, where: SourceMap) -> SpecError:
         message = f"{err['msg']}, got {_show(value)}"
         value = None
     # pydantic reports errors of model validators at the model; point to the key itself
+    loc = tuple(prefix) + loc
     key = ".".join(f"[{p}]" if isinstance(p, int) else p for p in loc).replace(".[", "[")
     file, line = where.locate(loc)
     return SpecError(message, file=file, line=line, key=key or None, value=value)

@@ -51,7 +51,7 @@ from typing import Annotated
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import SpecError, UnitError
-from ._models import PositiveInt, PositiveNumber, PositiveVoltage
+from ._models import PositiveInt, PositiveNumber, PositiveVoltage, translate_error
 from .spec import (
     KeyedValueError,
     SourceMap,
@@ -171,31 +171,6 @@ def _ratio_db(num: float, den: float) -> float:
     return 20.0 * math.log10(num / den)
 
 
-def _design_error(exc: ValidationError, block: dict, where: SourceMap) -> SpecError:
-    import difflib
-
-    err = next((e for e in exc.errors(include_url=False) if e["type"] == "extra_forbidden"),
-               exc.errors(include_url=False)[0])
-    loc = tuple(err["loc"])
-    ctx = (err.get("ctx") or {}).get("error")
-    if isinstance(ctx, KeyedValueError):
-        loc = loc + (ctx.key,)
-        message = str(ctx)
-    elif err["type"] == "extra_forbidden":
-        names = list(Design.model_fields)
-        close = difflib.get_close_matches(str(loc[-1]), names, n=1, cutoff=0.6)
-        message = ("unknown key" + (f"; did you mean {close[0]!r}?" if close else "")
-                   + f" (known keys: {', '.join(names)})")
-    elif err["type"] == "missing":
-        message = "required key is missing"
-    elif ctx is not None:
-        message = str(ctx)
-    else:
-        message = f"{err['msg']}, got {err.get('input')!r}"
-    file, line = where.locate(("design",) + loc)
-    return SpecError(message, file=file, line=line, key=".".join(("design",) + tuple(map(str, loc))))
-
-
 def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spec, Design]:
     """Validate a design document (a spec mapping with a ``design`` block).
 
@@ -220,7 +195,7 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
     try:
         design = Design.model_validate(block)
     except ValidationError as exc:
-        raise _design_error(exc, block, where) from None
+        raise translate_error(exc, block, where, root=Design, prefix=("design",)) from None
     spec = validate_spec(data, where)          # the spec part on its own, as written
     lines = dict(where.lines)
     if design.gain is not None:

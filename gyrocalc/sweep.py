@@ -32,7 +32,6 @@ rows into CSV or JSON-lines text for a streaming writer.
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,7 +41,8 @@ import numpy as np
 
 from .budget import CASE_KEYS, budget_arrays
 from .errors import SpecError, UnitError
-from .spec import KeyedValueError, SourceMap, Spec, apply_overrides, load_document, parse_range, validate_spec
+from .spec import (KeyedValueError, SourceMap, Spec, _did_you_mean, apply_overrides, load_document, parse_range,
+                   validate_spec)
 from .units import format_angle, format_quantity
 
 __all__ = [
@@ -275,11 +275,6 @@ def _plain_numbers(raw: object, err) -> None:
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise err(sub, f"expected a number, got {v!r}", v)
-
-
-def _did_you_mean(key: str, candidates) -> str:
-    close = difflib.get_close_matches(key, list(candidates), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None = None, *,
