@@ -339,7 +339,8 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     """Simulate the read-out: carriers, noise, N-bit quantiser, coherent demodulation, atan2.
 
     Reports the achieved worst-case and RMS angle error next to the linear prediction
-    for the same design.
+    for the same design. Without --adc-bits, the bits `solve` requires; without
+    --noise-floor, the spec's first noise floor that meets the target.
     """
     import math
 
@@ -350,13 +351,16 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     spec, source, _, _ = _load(spec_file, list(overrides) + extra, {})
     nf = spec.noise_floor[0]
     if adc_bits is None:
-        case = solve_spec(spec).cases[0]
-        if not case.feasible:
+        # the bits `solve` asks for; without --noise-floor, at the spec's first reachable floor
+        cases = solve_spec(spec).cases
+        case = next((c for c in cases if c.feasible), None) if not noise_floor else cases[0]
+        if case is None or not case.feasible:
             from .errors import SpecError
 
-            raise SpecError(f"the target is not reachable at {nf:g} dB (limit {case.noise_floor_required_db:.1f} dB); "
+            where = f"at {nf:g} dB" if noise_floor else "at any of the spec's noise floors"
+            raise SpecError(f"the target is not reachable {where} (limit {cases[0].noise_floor_required_db:.1f} dB); "
                             "give --adc-bits to simulate anyway", file="--adc-bits")
-        adc_bits = case.adc_bits
+        nf, adc_bits = case.noise_floor_db, case.adc_bits
     g = spec.front_end.gain
     amps = g * np.geomspace(spec.amplitude.min, spec.amplitude.max, amplitudes)
     if spec.amplitude.min == spec.amplitude.max:

@@ -136,3 +136,14 @@ def test_solve_exact_coverage_target_uses_the_exact_quantile():
     # the achieved error is the exact 99.73 % quantile: coverage exactly 0.9973 there
     assert exact_worst_coverage(c.achieved_angle_error_rad, a, n, q, 1.0, spec.correlation) == \
         pytest.approx(0.9973, abs=1e-9)
+
+
+def test_simulate_defaults_to_the_first_reachable_floor_and_solved_bits():
+    rot = str(Path(BASELINE).parent / "hrg-rotation.yaml")
+    r = run("simulate", rot, "--angles", "8", "--trials", "50", "--format", "json")
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    # -100 and -105 dBFS are out of reach; -110 dBFS needs 19 bits (see `gyrocalc solve`)
+    assert d["noise_floor_db"] == -110 and d["adc_bits"] == 19
+    r = run("simulate", rot, "--noise-floor", "-100 dB")
+    assert r.exit_code == 2 and "not reachable at -100 dB" in r.stderr
