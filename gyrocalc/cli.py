@@ -72,7 +72,11 @@ def main(traceback: bool) -> None:
 def _console(stderr: bool = False):
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False, soft_wrap=False)
+    stream = sys.stderr if stderr else sys.stdout
+    if stream.isatty():
+        return Console(stderr=stderr, highlight=False)
+    # piped or redirected: no hard wrapping in the middle of a value (grep, logs)
+    return Console(stderr=stderr, highlight=False, soft_wrap=True, width=200)
 
 
 def _emit(text: str, output: str | None) -> None:
@@ -193,14 +197,17 @@ def solve(spec_file, overrides, method, fmt, output, **flags):
         click.echo("note: no spec file given; using the packaged default spec "
                    "(gyrocalc/data/default.yaml, the same as configs/hrg-baseline.yaml)", err=True)
     sol = solve_spec(spec, source=source, method=method)
-    if fmt == "table" and not output:
-        from .report import solution_table
+    if fmt == "table":
+        from .report import render_text, solution_table
 
-        solution_table(sol, _console())
-    elif fmt in ("json", "yaml", "table"):
+        if output:
+            _emit(render_text(solution_table, sol), output)
+        else:
+            solution_table(sol, _console())
+    elif fmt in ("json", "yaml"):
         from .report import dumps
 
-        _emit(dumps(sol.as_dict(), "yaml" if fmt == "yaml" else "json"), output)
+        _emit(dumps(sol.as_dict(), fmt), output)
     else:
         from .report import rows_to_csv
 
@@ -382,7 +389,7 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     try:
         res = simulate_readout(amps, grid, noise_v=n, correlation=spec.correlation,
                                channel_noise_ratio=spec.channel_noise_ratio, adc_bits=adc_bits,
-                               full_scale_v=fs, samples_per_estimate=m, trials=trials, seed=seed,
+                               full_scale_v=fs, enob_loss=loss, samples_per_estimate=m, trials=trials, seed=seed,
                                progress=progress)
     finally:
         if bar is not None:

@@ -152,6 +152,8 @@ def worst_case_angle(s1, s2, r):
     # v' S v = s1^2 cos^2 a + s2^2 sin^2 a - r s1 s2 sin 2a
     #        = (s1^2+s2^2)/2 + (s1^2-s2^2)/2 cos 2a - r s1 s2 sin 2a, maximal at
     # 2a = atan2(-r s1 s2, (s1^2-s2^2)/2).
+    scale = np.maximum(s1, s2)            # only the ratio matters; keeps s^2 finite
+    s1, s2 = s1 / scale, s2 / scale
     two_a = np.arctan2(-r * s1 * s2, 0.5 * (s1 * s1 - s2 * s2))
     return np.remainder(0.5 * two_a, np.pi)
 

@@ -599,6 +599,7 @@ def simulate_readout(
     channel_noise_ratio=1.0,
     adc_bits,
     full_scale_v,
+    enob_loss=0.0,
     samples_per_estimate=1,
     trials=1000,
     seed=0,
@@ -626,6 +627,9 @@ def simulate_readout(
         ADC resolution ``N`` [bit].
     full_scale_v : float
         Bipolar full scale ``FS``; the ADC spans ``-FS .. +FS`` [V].
+    enob_loss : float, optional
+        Bits lost to non-idealities: the quantiser is that of the effective
+        resolution ``N - enob_loss``, LSB = 2 FS / 2^(N - enob_loss) [bit].
     samples_per_estimate : int, optional
         Number ``M`` of ADC samples per channel averaged into one estimate.
     trials : int, optional
@@ -710,9 +714,15 @@ def simulate_readout(
     trials = _check_int("trials", trials, 2)
     chunk = _check_int("chunk", chunk, 1)
 
-    lsb = 2.0 * fs / 2.0**nbits
-    cmin = -(2.0 ** (nbits - 1))
-    cmax = 2.0 ** (nbits - 1) - 1.0
+    loss = float(enob_loss)
+    if not (0.0 <= loss < nbits and math.isfinite(loss)):
+        raise ValueError("enob_loss must satisfy 0 <= enob_loss < adc_bits")
+    # bits lost to non-idealities are simulated as the budget models them: an ideal
+    # quantiser of the effective resolution N - enob_loss over the same full scale
+    levels = 2.0 ** (nbits - loss)
+    lsb = 2.0 * fs / levels
+    cmin = -math.floor(levels / 2.0)
+    cmax = math.ceil(levels / 2.0) - 1.0
     sn1 = noise_v * math.sqrt(m_s)
     sn2 = ratio * noise_v * math.sqrt(m_s)
     c21 = sn2 * r

@@ -82,8 +82,13 @@ def write_atomic(path: str | Path, text: str | None = None, *, writer=None, bina
     """
     import tempfile
 
+    from .errors import GyrocalcError
+
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
+    except OSError as exc:
+        raise GyrocalcError(f"{path}: cannot write here: {exc.strerror}") from None
     try:
         with (os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")) as fh:
             if writer is not None:
@@ -117,6 +122,24 @@ def _angle_unit(x: float) -> tuple[str, float]:
     if deg * 3600 >= 0.01:
         return "arcsec", math.pi / 180.0 / 3600.0
     return "µrad", 1e-6
+
+
+def render_text(render, data) -> str:
+    """A rich renderer's output as plain text (no colours, no wrapping), for ``-o FILE``."""
+    import io
+
+    from rich.console import Console
+
+    buf = io.StringIO()
+    render(data, Console(file=buf, width=200, color_system=None, highlight=False, soft_wrap=True))
+    return "\n".join(line.rstrip() for line in buf.getvalue().splitlines()) + "\n"
+
+
+def _n(x, spec: str, per: float = 1.0) -> str:
+    """A number for a table cell; a dash where there is none (None, inf, NaN)."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    return format(x / per, spec)
 
 
 def solution_table(sol, console) -> None:
@@ -157,18 +180,18 @@ def solution_table(sol, console) -> None:
         nf = f"{c.noise_floor_db:g}"
         if c.feasible:
             cells = [nf, f"[bold green]{c.adc_bits}[/]" + ("" if c.dithered else "[yellow]![/]"),
-                     f"{c.ideal_snr_db:.1f}", format_quantity(c.sensitivity_v, "V")]
+                     _n(c.ideal_snr_db, ".1f"), format_quantity(c.sensitivity_v, "V")]
             if has_density:
                 cells.append(format_quantity(c.sensitivity_v_per_sqrt_hz, "V/√Hz"))
-            cells += [f"{c.noise_floor_required_db:.1f}", f"{c.margin_db:+.1f}",
-                      f"{c.achieved_angle_error_rad / per:.4g}"]
+            cells += [_n(c.noise_floor_required_db, ".1f"), _n(c.margin_db, "+.1f"),
+                      _n(c.achieved_angle_error_rad, ".4g", per)]
         else:
-            fix = f"{nf} {ref}: needs a floor ≤ {c.noise_floor_required_db:.1f} {ref}"
+            fix = f"{nf} {ref}: needs a floor ≤ {_n(c.noise_floor_required_db, '.1f')} {ref}"
             if c.amplitude_min_required_v is not None:
                 fix += f" or A_min ≥ {format_quantity(c.amplitude_min_required_v, 'V')}"
             fixes.append(fix)
             cells = [nf, "[red]✗[/]", "", ""] + [""] * has_density
-            cells += [f"{c.noise_floor_required_db:.1f}", f"[red]{c.margin_db:+.1f}[/]", ""]
+            cells += [_n(c.noise_floor_required_db, ".1f"), f"[red]{_n(c.margin_db, '+.1f')}[/]", ""]
         t.add_row(*cells)
     console.print(t)
     if fixes:

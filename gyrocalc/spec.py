@@ -16,6 +16,7 @@ Quantities are parsed by :mod:`gyrocalc.units`; the dataclasses hold SI floats.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -90,6 +91,13 @@ def _positive_number(v: object) -> float:
     x = _plain_number(v)
     if not x > 0:
         raise UnitError(f"must be positive, got {v}")
+    return x
+
+
+def _noise_ratio(v: object) -> float:
+    x = _positive_number(v)
+    if not 1e-6 <= x <= 1e6:
+        raise UnitError(f"must be between 1e-6 and 1e6 (s2/s1: beyond that one channel is noiseless), got {v}")
     return x
 
 
@@ -319,7 +327,7 @@ class Spec:
     noise_reference: str = _f(_noise_reference, default="full_scale",
                               schema={"type": "string", "enum": list(NOISE_REFERENCES)})
     correlation: float = _f(_correlation, schema={"type": "number", "exclusiveMinimum": -1, "exclusiveMaximum": 1})
-    channel_noise_ratio: float = _f(_positive_number, "s2/s1", default=1.0,
+    channel_noise_ratio: float = _f(_noise_ratio, "s2/s1", default=1.0,
                                     schema={"type": "number", "exclusiveMinimum": 0})
     adc: Adc = _section(Adc)
     front_end: FrontEnd = _section(FrontEnd)
@@ -456,11 +464,29 @@ def _construct(node, path, lines, file, loader):
     return loader.construct_object(node, deep=True)
 
 
+class _Loader(yaml.SafeLoader):
+    """YAML's safe loader, reading numbers as YAML 1.2 does: ``2e-1`` is a float.
+
+    (PyYAML follows YAML 1.1, where an exponent needs a dot, ``2.0e-1``, and ``2e-1``
+    is a string.)
+    """
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
 def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
     lines: dict = {(): (file, 1)}
     loader = None
     try:
-        loader = yaml.SafeLoader(text)
+        loader = _Loader(text)
         node = loader.get_single_node()
         if node is None:
             raise SpecError("the file is empty; expected a mapping of spec keys (target, amplitude, ...)",
@@ -514,7 +540,7 @@ def apply_overrides(data: dict, where: SourceMap, overrides: list[str] | tuple[s
         key, text = item.split("=", 1)
         key = key.strip()
         try:
-            value = yaml.safe_load(text) if text.strip() else None
+            value = yaml.load(text, Loader=_Loader) if text.strip() else None  # noqa: S506 (safe)
         except yaml.YAMLError:
             value = text
         parts = key.split(".")
