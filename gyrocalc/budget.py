@@ -168,7 +168,7 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_
         "noise_v": noise,
         "feasible": feasible,
         "adc_bits": bits,
-        "ideal_snr_db": 6.02 * bits + 1.76,
+        "ideal_snr_db": np.round(6.02 * bits + 1.76, 2),
         "lsb_v": step,
         "quantisation_noise_v": q,
         "sensitivity_v": sens,
@@ -181,7 +181,8 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_
         "amplitude_min_required_v": a_needed,
         # the quantiser sees the per-sample noise n sqrt(M) (n is the noise of the
         # M-sample estimate); the LSB/sqrt(12) model needs it to be >= LSB/2
-        "dithered": np.where(feasible, noise * np.sqrt(m) >= 0.5 * step, False),
+        # 1.0 / 0.0, NaN where infeasible (no ADC, so no question of dither)
+        "dithered": np.where(feasible, (noise * np.sqrt(m) >= 0.5 * step).astype(float), np.nan),
         "allowed_noise_v": allowed,
         "noise_floor_limit_db": limit_db,
         "adc_bits_noiseless_front_end": bits_noiseless,
@@ -209,11 +210,13 @@ CASE_KEYS = (
 
 # keys that are meaningless where the case is infeasible
 _NEEDS_BITS = {"adc_bits", "ideal_snr_db", "lsb_v", "quantisation_noise_v", "sensitivity_v",
-               "sensitivity_v_per_sqrt_hz", "achieved_sigma_rad", "achieved_angle_error_rad"}
+               "sensitivity_v_per_sqrt_hz", "achieved_sigma_rad", "achieved_angle_error_rad", "dithered"}
 
 
 def _scalar(key, value, feasible):
     v = value.item() if isinstance(value, np.ndarray) else value
+    if key in _NEEDS_BITS and not feasible:
+        return None
     if key in ("feasible", "dithered"):
         return bool(v)
     if (key in _NEEDS_BITS and not feasible) or (isinstance(v, float) and not math.isfinite(v)):
@@ -296,7 +299,7 @@ class Case:
     achieved_angle_error_rad: float | None
     floor_sigma_rad: float
     amplitude_min_required_v: float | None
-    dithered: bool
+    dithered: bool | None
 
 
 @dataclass(frozen=True)
@@ -523,7 +526,7 @@ def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:
                        quantisation_noise_v=None, sensitivity_v=None, sensitivity_v_per_sqrt_hz=None,
                        noise_floor_required_db=float(limit_db), margin_db=float(limit_db - case.noise_floor_db),
                        achieved_sigma_rad=None, achieved_angle_error_rad=None,
-                       floor_sigma_rad=rms(n, 0.0), dithered=False), float(limit)
+                       floor_sigma_rad=rms(n, 0.0), dithered=None), float(limit)
     bits = case.adc_bits if case.adc_bits is not None else int(np.floor(loss)) + 1
     qn = lambda b: float(quantisation_noise(b, fs, loss, m))  # noqa: E731
     while bits > np.floor(loss) + 1 and excess(n, qn(bits - 1)) <= 0:
@@ -542,7 +545,7 @@ def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:
     req_db = 20 * np.log10(n_max / ref)
     step = float(lsb(bits, fs, loss))
     return replace(
-        case, feasible=True, adc_bits=int(bits), ideal_snr_db=6.02 * bits + 1.76, lsb_v=step,
+        case, feasible=True, adc_bits=int(bits), ideal_snr_db=round(6.02 * bits + 1.76, 2), lsb_v=step,
         quantisation_noise_v=q, sensitivity_v=n_max / g,
         sensitivity_v_per_sqrt_hz=None if bw is None else n_max / g / np.sqrt(bw),
         noise_floor_required_db=float(req_db), margin_db=float(req_db - case.noise_floor_db),

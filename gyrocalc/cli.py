@@ -500,7 +500,7 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
         for cols in sw.chunks(CHUNK_SIZE):
             feasible = cols["feasible"]
             stats["feasible"] += int(feasible.sum())
-            stats["undithered"] += int((feasible & ~cols["dithered"]).sum())
+            stats["undithered"] += int((cols["dithered"] == 0).sum())
             fh.write(format_chunk(cols, columns, fmt))
             if progress is not None:
                 progress(len(feasible))

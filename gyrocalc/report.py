@@ -431,7 +431,7 @@ def plot_sweep(sw, path) -> None:
             label = f"{cval / cd:.4g} {cu}".strip()
         bits = rows["adc_bits"]
         ax1.plot(x, bits, drawstyle="steps-mid", color=color, label=label, lw=1.6)
-        undith = rows["feasible"] & ~rows["dithered"]
+        undith = rows["dithered"] == 0
         if undith.any():
             any_undith = True
             ax1.plot(x[undith], bits[undith], "o", mfc="none", color=color, ms=4)

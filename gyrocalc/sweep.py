@@ -549,10 +549,12 @@ def _fill_const(out: np.ndarray, text: str) -> None:
 
 def _fill_cell(out: np.ndarray, name: str, col, null: str) -> None:
     n = out.shape[0]
-    if name in _BOOL_COLUMNS:
-        flag = np.broadcast_to(np.asarray(col, dtype=bool), (n,))
-        out[flag, :4] = np.frombuffer(b"true", dtype=np.uint8)
-        out[~flag, :5] = np.frombuffer(b"false", dtype=np.uint8)
+    if name in _BOOL_COLUMNS:  # True/1.0, False/0.0, or NaN (no answer: null)
+        v = np.broadcast_to(np.asarray(col, dtype=float), (n,))
+        out[v == 1, :4] = np.frombuffer(b"true", dtype=np.uint8)
+        out[v == 0, :5] = np.frombuffer(b"false", dtype=np.uint8)
+        if null:
+            out[np.isnan(v), : len(null)] = np.frombuffer(null.encode("ascii"), dtype=np.uint8)
         return
     x = np.broadcast_to(np.asarray(col, dtype=float), (n,))
     _g_bytes(x, out[:, :_G_WIDTH])
