@@ -44,6 +44,12 @@ __all__ = [
     "solve",
 ]
 
+#: headroom for noise peaks above the largest signal, in per-sample noise standard
+#: deviations (solve's warning and check's clipping test)
+CLIP_SIGMAS = 4.5
+#: more bits than any converter offers: solve warns
+MAX_PRACTICAL_BITS = 32
+
 # bits are found by a ceiling of a real number; allow for floating-point round-off so an
 # exactly sufficient resolution is not bumped by one.
 _BITS_EPS = 1e-9
@@ -311,6 +317,7 @@ class Solution:
     warnings: tuple[str, ...] = ()
     source: str = ""
     method: str = "linear"
+    amplitude_max_v: float = float("inf")
 
     def as_dict(self) -> dict:
         """JSON-ready mapping with stable key order."""
@@ -388,14 +395,12 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     )
     warnings = []
     if method == "exact":
-        exact_cases = []
-        limit = req.allowed_noise_v
-        for c in cases:
-            ec, limit = _exact_case(spec, c, req.allowed_noise_v)
-            exact_cases.append(ec)
-        cases = exact_cases
+        ex = _Exact(spec, req.allowed_noise_v)
+        cases = [_exact_case(spec, c, ex) for c in cases]
+        limit = ex.limit
         limit_db = 20 * np.log10(limit / spec.reference_v) if np.isfinite(limit) else np.inf
-        req = replace(req, allowed_noise_v=float(limit), noise_floor_limit_db=float(limit_db))
+        req = replace(req, allowed_noise_v=float(limit), noise_floor_limit_db=float(limit_db),
+                      adc_bits_noiseless_front_end=ex.noiseless_bits(), worst_case_angle_rad=ex.worst_angle())
     elif method == "linear":
         for c in cases:
             dep = linear_model_departure(spec, c)
@@ -412,11 +417,23 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
                 f"{c.adc_bits}-bit ADC, so it does not dither the quantiser and the LSB/sqrt(12) "
                 "model does not hold; the error becomes a deterministic function of angle "
                 "(check with `gyrocalc simulate`)")
-    if spec.front_end.gain * spec.amplitude.max > spec.full_scale_v:
+        if c.feasible and c.adc_bits > MAX_PRACTICAL_BITS:
+            warnings.append(
+                f"noise floor {c.noise_floor_db:g} dB: {c.adc_bits} bits is beyond any ADC "
+                f"(> {MAX_PRACTICAL_BITS}); raise the amplitude or relax the target")
+    peak = spec.front_end.gain * spec.amplitude.max
+    feasible_noise = [spec.reference_v * 10 ** (c.noise_floor_db / 20) for c in cases if c.feasible]
+    headroom = CLIP_SIGMAS * max(feasible_noise, default=0.0) * np.sqrt(spec.adc.samples_per_estimate)
+    if peak > spec.full_scale_v:
+        warnings.append(f"the largest amplitude at the ADC ({peak:g} V) exceeds the full scale "
+                        f"({spec.full_scale_v:g} V): the ADC clips")
+    elif peak + headroom > spec.full_scale_v:
         warnings.append(
-            f"the largest amplitude at the ADC ({spec.front_end.gain * spec.amplitude.max:g} V) exceeds "
-            f"the full scale ({spec.full_scale_v:g} V): the ADC clips")
-    return Solution(req, tuple(cases), tuple(warnings), source, method)
+            f"the largest amplitude at the ADC ({peak:g} V) leaves less than {CLIP_SIGMAS:g} sigma of noise "
+            f"headroom below the full scale ({spec.full_scale_v:g} V"
+            + (", the default gain * amplitude.max" if spec.adc.full_scale is None else "")
+            + "): noise peaks clip; set adc.full_scale with headroom (`gyrocalc check` fails on this)")
+    return Solution(req, tuple(cases), tuple(warnings), source, method, spec.amplitude.max)
 
 
 # ---------------------------------------------------------------------------------------
@@ -495,38 +512,73 @@ def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, 
     return exact_coverage(np.asarray(t_rad, dtype=float)[..., None], *grid).min(axis=-1)
 
 
-def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:
-    """Redo one case with the exact statistics in place of (13).
+class _Exact:
+    """The exact criterion for a spec: excess(n, q) > 0 where the design misses.
 
     The criterion is the exact worst-case RMS error <= sigma* (bias included), or, for
     a target stated as a coverage probability p, the exact worst-case probability of
     |error| <= alpha* at least p (the exact distribution's quantile instead of k sigma).
     """
-    sig = spec.target_sigma_rad
+
+    def __init__(self, spec, lin_limit_v: float):
+        self.spec = spec
+        self.sig = spec.target_sigma_rad
+        self.a_adc = spec.front_end.gain * spec.amplitude.min
+        self.c, self.r = spec.channel_noise_ratio, spec.correlation
+        self.coverage = spec.target.level.coverage
+        self.target = spec.target_electrical_rad
+        if self.coverage is None:
+            reachable = self.sig < np.pi / np.sqrt(3.0) * (1 - 1e-9)  # the RMS of a uniform angle is the most
+        else:
+            reachable = self.target < np.pi
+        self.limit = (_root_log(lambda nn: self.excess(nn, 0.0), lin_limit_v / 2, lin_limit_v * 2)
+                      if reachable else np.inf)
+
+    def rms(self, n, q):
+        return float(exact_worst_rms(self.a_adc, n, q, self.c, self.r))
+
+    def excess(self, n, q):
+        if self.coverage is None:
+            return self.rms(n, q) - self.sig
+        return self.coverage - float(exact_worst_coverage(self.target, self.a_adc, n, q, self.c, self.r))
+
+    def worst_angle(self) -> float:
+        """Angle in [0, pi) of the largest exact RMS at the noise-floor limit. [rad]"""
+        n = self.limit if np.isfinite(self.limit) else 1.0
+        u1, u2, s1, s2, rho = _angle_grid(self.a_adc, n, 0.0, self.c, self.r, 180)
+        from .errormodel import angle_error
+
+        rms = angle_error(u1, u2, s1, s2, rho, method="exact").rms_rad
+        return float(np.arctan2(u1, u2)[np.argmax(rms)] % np.pi)
+
+    def noiseless_bits(self) -> int:
+        spec = self.spec
+        fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
+        bits = int(np.floor(loss)) + 1
+        while self.excess(0.0, float(quantisation_noise(bits, fs, loss, m))) > 0 and bits < 64:
+            bits += 1
+        return bits
+
+
+def _exact_case(spec, case: Case, ex: _Exact) -> Case:
+    """Redo one case with the exact statistics in place of (13)."""
     g = spec.front_end.gain
-    a_adc = g * spec.amplitude.min
-    c, r = spec.channel_noise_ratio, spec.correlation
     fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
     ref = spec.reference_v
     n = ref * 10.0 ** (case.noise_floor_db / 20.0)
-    coverage = spec.target.level.coverage
-    target = spec.target_electrical_rad
-    rms = lambda nn, qq: float(exact_worst_rms(a_adc, nn, qq, c, r))  # noqa: E731
-    if coverage is None:
-        excess = lambda nn, qq: rms(nn, qq) - sig  # noqa: E731  (> 0: misses the target)
-        reachable = sig < np.pi / np.sqrt(3.0) * (1 - 1e-9)   # the RMS of a uniform angle is the most
-    else:
-        excess = lambda nn, qq: coverage - float(  # noqa: E731
-            exact_worst_coverage(target, a_adc, nn, qq, c, r))
-        reachable = target < np.pi
-    limit = _root_log(lambda nn: excess(nn, 0.0), lin_limit_v / 2, lin_limit_v * 2) if reachable else np.inf
+    coverage, target, sig = ex.coverage, ex.target, ex.sig
+    a_adc, c, r = ex.a_adc, ex.c, ex.r
+    rms, excess, limit = ex.rms, ex.excess, ex.limit
     limit_db = 20 * np.log10(limit / ref) if np.isfinite(limit) else np.inf
+    # only s/A matters with an ideal ADC: the amplitude that brings n to the limit
+    a_needed = (None if spec.noise_reference == "min_amplitude" or not np.isfinite(limit)
+                else spec.amplitude.min * n / limit)
     if not excess(n, 0.0) < 0:
         return replace(case, feasible=False, adc_bits=None, ideal_snr_db=None, lsb_v=None,
                        quantisation_noise_v=None, sensitivity_v=None, sensitivity_v_per_sqrt_hz=None,
                        noise_floor_required_db=float(limit_db), margin_db=float(limit_db - case.noise_floor_db),
                        achieved_sigma_rad=None, achieved_angle_error_rad=None,
-                       floor_sigma_rad=rms(n, 0.0), dithered=None), float(limit)
+                       floor_sigma_rad=rms(n, 0.0), amplitude_min_required_v=a_needed, dithered=None)
     bits = case.adc_bits if case.adc_bits is not None else int(np.floor(loss)) + 1
     qn = lambda b: float(quantisation_noise(b, fs, loss, m))  # noqa: E731
     while bits > np.floor(loss) + 1 and excess(n, qn(bits - 1)) <= 0:
@@ -550,7 +602,8 @@ def _exact_case(spec, case: Case, lin_limit_v: float) -> tuple[Case, float]:
         sensitivity_v_per_sqrt_hz=None if bw is None else n_max / g / np.sqrt(bw),
         noise_floor_required_db=float(req_db), margin_db=float(req_db - case.noise_floor_db),
         achieved_sigma_rad=achieved, achieved_angle_error_rad=achieved_at_level,
-        floor_sigma_rad=rms(n, 0.0), dithered=bool(n * np.sqrt(m) >= 0.5 * step)), float(limit)
+        floor_sigma_rad=rms(n, 0.0), amplitude_min_required_v=a_needed,
+        dithered=bool(n * np.sqrt(m) >= 0.5 * step))
 
 
 def linear_model_departure(spec, case: Case) -> float | None:

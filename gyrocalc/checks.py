@@ -51,6 +51,7 @@ from typing import Annotated
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import SpecError, UnitError
+from .budget import CLIP_SIGMAS
 from ._models import PositiveInt, PositiveNumber, PositiveVoltage, translate_error
 from .spec import (
     KeyedValueError,
@@ -67,8 +68,6 @@ __all__ = ["Design", "CheckResult", "DesignReport", "CHECKS", "CLIP_SIGMAS", "LI
 
 #: checks in report order
 CHECKS = ("angle_error", "clipping", "dither", "linear_model")
-#: headroom for noise peaks in the clipping check, in per-sample noise standard deviations
-CLIP_SIGMAS = 4.5
 #: largest relative departure of the exact statistics from the linear model
 LINEAR_TOLERANCE = 0.01
 

@@ -132,14 +132,25 @@ def _query_options(f):
     return f
 
 
-def _load(spec_file, overrides, flags: dict, extra_blocks=()):
-    """Build a validated spec from a file (or the default, or flags alone) and overrides."""
+def _load(spec_file, overrides, flags: dict, extra_blocks=(), *, query: bool = True):
+    """Build a validated spec from a file (or the default, or flags alone) and overrides.
+
+    With ``query``, flags without a spec file make a spec of their own (a terminal
+    query); otherwise they patch the spec file or the packaged default.
+    """
     from .errors import SpecError
     from .spec import DEFAULT_SPEC, SourceMap, apply_overrides, load_document, validate_spec
     from .units import parse_amplitude_range
 
     given = {k: v for k, v in flags.items() if v not in (None, ())}
-    if spec_file is None and given:
+    if spec_file is None and given and query:
+        set_keys = {o.split("=", 1)[0].strip().split(".")[0] for o in overrides}
+        top = {name: path[0] for name, path, _ in _QUERY_FLAGS}
+        missing = [f"--{name.replace('_', '-')}" for name in ("target", "amplitude", "noise_floor", "correlation")
+                   if name not in given and top[name] not in set_keys]
+        if missing:
+            raise SpecError(f"a query without a spec file needs {', '.join(missing)} (or give a spec file)",
+                            file="command line")
         data, where = {}, SourceMap("command line", {(): ("command line", None)})
     else:
         data, where = load_document(spec_file)
@@ -166,7 +177,8 @@ def _load(spec_file, overrides, flags: dict, extra_blocks=()):
             where.lines[k] = (flag, None)
     blocks = {k: data.pop(k) for k in extra_blocks if k in data}
     spec = validate_spec(data, where)
-    source = DEFAULT_SPEC if spec_file is None and not given else (str(spec_file) if spec_file else "command line")
+    from_flags = spec_file is None and given and query
+    source = "command line" if from_flags else (str(spec_file) if spec_file else DEFAULT_SPEC)
     return spec, source, blocks, where
 
 
@@ -192,7 +204,10 @@ def solve(spec_file, overrides, method, fmt, output, **flags):
     from .budget import CASE_KEYS, solve as solve_spec
     from .spec import DEFAULT_SPEC
 
-    spec, source, _, _ = _load(spec_file, overrides, flags)
+    spec, source, blocks, _ = _load(spec_file, overrides, flags, extra_blocks=("sweep", "design"))
+    for name in blocks:
+        click.echo(f"note: solving the spec part; the {name}: block is for `gyrocalc "
+                   f"{'sweep' if name == 'sweep' else 'check'}`", err=True)
     if source == DEFAULT_SPEC:
         click.echo("note: no spec file given; using the packaged default spec "
                    "(gyrocalc/data/default.yaml, the same as configs/hrg-baseline.yaml)", err=True)
@@ -245,6 +260,14 @@ def _quantity(flag: str, value, kind: str) -> float:
         raise SpecError(str(exc), file=flag) from None
 
 
+def _is_bare(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 @main.command(short_help="Angle error (bias, std, RMS) of noisy envelopes by each method.")
 @click.option("--u1", help="Noiseless envelope of channel 1, e.g. '30 mV' (with --u2).")
 @click.option("--u2", help="Noiseless envelope of channel 2, e.g. '1 V'.")
@@ -277,6 +300,9 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
     else:
         a = _quantity("--amplitude", amplitude, "voltage")
         th = _quantity("--angle", angle, "angle")
+        if abs(th) > 2 * math.pi and _is_bare(angle):
+            _warn([f"--angle {angle} is read as {angle} rad = {math.degrees(th):.6g} deg; write '{angle} deg' "
+                   "for degrees"])
         v1, v2 = a * math.sin(th), a * math.cos(th)
     if v1 == 0 and v2 == 0:
         raise SpecError("the envelopes are both zero: the angle is undefined", file="--u1")
@@ -333,7 +359,7 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
 @click.argument("spec_file", required=False, type=click.Path(dir_okay=False))
 @_SET
 @click.option("--adc-bits", type=click.IntRange(1, 32), help="ADC bits (default: what `solve` requires).")
-@click.option("--noise-floor", help="Noise floor to simulate (default: the spec's first).")
+@click.option("--noise-floor", help="Noise floor to simulate (default: the spec's first that meets the target).")
 @click.option("--angles", type=click.IntRange(1, 100_000), default=360, show_default=True,
               help="Number of electrical angles over the full circle.")
 @click.option("--amplitudes", type=click.IntRange(2, 1000), default=2, show_default=True,
@@ -354,8 +380,10 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     from .budget import predicted_readout, quantisation_noise, solve as solve_spec
     from .montecarlo import simulate_readout
 
-    extra = [f"noise_floor={noise_floor}"] if noise_floor else []
-    spec, source, _, _ = _load(spec_file, list(overrides) + extra, {})
+    if noise_floor:
+        _quantity("--noise-floor", noise_floor, "level")  # a bad value is the flag's error, not --set's
+    spec, source, _, _ = _load(spec_file, overrides, {"noise_floor": (noise_floor,) if noise_floor else ()},
+                               query=False)
     nf = spec.noise_floor[0]
     if adc_bits is None:
         # the bits `solve` asks for; without --noise-floor, at the spec's first reachable floor

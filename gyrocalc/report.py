@@ -151,6 +151,7 @@ def solution_table(sol, console) -> None:
     unit, per = _angle_unit(req.target_electrical_rad)
     ang = lambda x: f"{x / per:.4g} {unit}"  # noqa: E731
     rotation = req.target_electrical_rad != req.target_angle_error_rad
+    amp_max = sol.amplitude_max_v
     lines = [
         f"[bold]target[/] {ang(req.target_angle_error_rad)} ({req.target_level})"
         + (f" of rotation = {ang(req.target_electrical_rad)} electrical" if rotation else "")
@@ -161,6 +162,10 @@ def solution_table(sol, console) -> None:
         f"[bold]noise-floor limit[/] {req.noise_floor_limit_db:.1f} {ref}: no ADC meets the target above it",
         f"[bold]noiseless front end[/] needs {req.adc_bits_noiseless_front_end} bits",
     ]
+    if sol.method == "exact":
+        lines.append("[bold]method[/] exact statistics, seed (3), (4): worst-case RMS error, bias included"
+                     + ("; coverage from the exact distribution" if req.target_level[0].isdigit()
+                        and "sigma" not in req.target_level else ""))
     if sol.source:
         lines.insert(0, f"[dim]{sol.source}[/]")
     console.print("\n".join(lines))
@@ -174,7 +179,7 @@ def solution_table(sol, console) -> None:
         t.add_column("density\ninput", justify="right")
     t.add_column(f"needed\n{ref}", justify="right")
     t.add_column("margin\ndB", justify="right")
-    t.add_column(f"achieved\n{unit}", justify="right")
+    t.add_column(f"achieved\n{unit}" + (" el." if rotation else ""), justify="right")
     fixes = []
     for c in sol.cases:
         nf = f"{c.noise_floor_db:g}"
@@ -186,9 +191,11 @@ def solution_table(sol, console) -> None:
             cells += [_n(c.noise_floor_required_db, ".1f"), _n(c.margin_db, "+.1f"),
                       _n(c.achieved_angle_error_rad, ".4g", per)]
         else:
-            fix = f"{nf} {ref}: needs a floor ≤ {_n(c.noise_floor_required_db, '.1f')} {ref}"
+            fix = f"{nf} {ref}: needs a floor below {_n(c.noise_floor_required_db, '.1f')} {ref}"
             if c.amplitude_min_required_v is not None:
-                fix += f" or A_min ≥ {format_quantity(c.amplitude_min_required_v, 'V')}"
+                fix += f" or A_min above {format_quantity(c.amplitude_min_required_v, 'V')}"
+                if c.amplitude_min_required_v > amp_max:
+                    fix += " (more than A_max)"
             fixes.append(fix)
             cells = [nf, "[red]✗[/]", "", ""] + [""] * has_density
             cells += [_n(c.noise_floor_required_db, ".1f"), f"[red]{_n(c.margin_db, '+.1f')}[/]", ""]

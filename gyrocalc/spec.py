@@ -114,6 +114,16 @@ def _positive_int(v: object) -> int:
     return v
 
 
+def _int_at_most(limit: int, why: str):
+    def check(v: object) -> int:
+        n = _positive_int(v)
+        if n > limit:
+            raise UnitError(f"must be at most {limit:g} ({why}), got {v!r}")
+        return n
+
+    return check
+
+
 def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float, ...]:
     """Expand one value, a list, or a range mapping into a tuple of SI values.
 
@@ -137,7 +147,7 @@ def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float
         if scale not in ("linear", "log"):
             raise KeyedValueError("scale", f"expected 'linear' or 'log', got {scale!r}", scale)
         if ("step" in v) == ("num" in v):
-            raise KeyedValueError("step", "a range needs exactly one of 'step' or 'num'")
+            raise KeyedValueError("", f"a range needs exactly one of 'step' or 'num', got {v!r}")
         if "num" in v:
             num = v["num"]
             if isinstance(num, bool) or not isinstance(num, int) or num < 1:
@@ -252,15 +262,16 @@ class Target:
 
     def _check(self):
         if self.angle_error >= math.pi:
-            raise KeyedValueError("angle_error", f"must be below 180 deg (any angle is within 180 deg), "
-                                  f"got {math.degrees(self.angle_error):g} deg")
+            raise KeyedValueError("angle_error", f"must be below 180 deg (any angle is within 180 deg; "
+                                  f"a bare number is in rad), got {math.degrees(self.angle_error):g} deg")
 
 
 @dataclass(frozen=True, kw_only=True)
 class Sensor:
     """Resonator data used to convert a rotation-angle target (DESIGN.md section 1)."""
 
-    mode_number: int = _f(_positive_int, default=2, schema={"type": "integer", "minimum": 1})
+    mode_number: int = _f(_int_at_most(100, "the resonator's wave mode n; 2 for a hemisphere"), default=2,
+                          schema={"type": "integer", "minimum": 1, "maximum": 100})
     angular_gain: float = _f(_positive_number, "Bryan's angular gain K, 0 < K <= 1", default=0.277,
                              schema={"type": "number", "exclusiveMinimum": 0})
 
@@ -291,8 +302,9 @@ class Adc:
                                   default=None, nullable=True, schema=_quantity("voltage", "a voltage"))
     enob_loss: float = _f(_nonnegative_number, "bits lost to non-idealities", default=0.0,
                           schema={"type": "number", "minimum": 0})
-    samples_per_estimate: int = _f(_positive_int, "M samples per envelope estimate", default=1,
-                                   schema={"type": "integer", "minimum": 1})
+    samples_per_estimate: int = _f(_int_at_most(10**9, "samples averaged per envelope estimate"),
+                                   "M samples per envelope estimate", default=1,
+                                   schema={"type": "integer", "minimum": 1, "maximum": 1000000000})
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -25,7 +25,7 @@ def test_solve_table():
     r = run("solve", BASELINE)
     assert r.exit_code == 0, r.output
     assert "noise-floor limit -97.9 dBFS" in r.stdout
-    assert "infeasible" in r.stdout and "A_min ≥" in r.stdout
+    assert "infeasible" in r.stdout and "A_min above" in r.stdout
     assert "warning:" in r.stderr  # -105 and -110 dBFS: quantiser not dithered
 
 
@@ -76,7 +76,8 @@ def test_quick_query_without_file():
 def test_quick_query_missing_key():
     r = run("solve", "--target", "10 arcsec")
     assert r.exit_code == 2
-    assert r.stderr.startswith("error: command line: amplitude: required key is missing")
+    assert r.stderr == ("error: command line: a query without a spec file needs --amplitude, --noise-floor, "
+                        "--correlation (or give a spec file)\n")
 
 
 def test_set_overrides():

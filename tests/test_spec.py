@@ -63,7 +63,7 @@ CASES = [
     ("noise_floor: -100 dB", "noise_floor: 3 dB", 6, "noise_floor", r"in dBFS must be 0 dB or below, got 3 dB"),
     ("noise_floor: -100 dB", "noise_floor: [-80 dB, 5 dB]", 6, "noise_floor[1]", r"0 dB or below, got 5 dB"),
     ("noise_floor: -100 dB", "noise_floor: -100 V", 6, "noise_floor", r"'V' is a unit of voltage"),
-    ("noise_floor: -100 dB", "noise_floor: {from: -70 dB, to: -110 dB}", 6, "noise_floor.step",
+    ("noise_floor: -100 dB", "noise_floor: {from: -70 dB, to: -110 dB}", 6, "noise_floor",
      r"exactly one of 'step' or 'num'"),
     ("noise_floor: -100 dB", "noise_floor: {from: -70 dB, to: -110 dB, stp: 5 dB}", 6, "noise_floor.stp",
      r"did you mean 'step'"),
