@@ -34,6 +34,7 @@ import numpy as np
 from .errormodel import noise_eigen_max, worst_case_angle
 
 __all__ = [
+    "channel_totals",
     "quantisation_noise",
     "lsb",
     "budget_arrays",
@@ -225,7 +226,7 @@ def _scalar(key, value, feasible):
         return None
     if key in ("feasible", "dithered"):
         return bool(v)
-    if (key in _NEEDS_BITS and not feasible) or (isinstance(v, float) and not math.isfinite(v)):
+    if isinstance(v, float) and not math.isfinite(v):
         return None
     if key == "adc_bits":
         return int(v)
@@ -330,22 +331,44 @@ class Solution:
         }
 
 
-def spec_arrays(spec, noise_floor_db=None) -> dict:
-    """The keyword arguments of :func:`budget_arrays` for a spec (noise floors as an array)."""
-    nf = np.asarray(spec.noise_floor if noise_floor_db is None else noise_floor_db, dtype=float)
+def spec_arrays(spec, values: dict | None = None) -> dict:
+    """The keyword arguments of :func:`budget_arrays` for a spec.
+
+    Parameters
+    ----------
+    spec : gyrocalc.spec.Spec
+    values : dict, optional
+        Arrays of values that replace spec keys (dotted names, SI units), as a sweep
+        gives them; the derived quantities (electrical target, default full scale, noise
+        reference) follow them with the rules of :class:`~gyrocalc.spec.Spec`.
+    """
+    from .spec import electrical_target, full_scale, reference
+
+    values = values or {}
+
+    def get(key, default):
+        return np.asarray(values[key], dtype=float) if key in values else default
+
+    angle = electrical_target(get("target.angle_error", spec.target.angle_error), spec.target.angle,
+                              get("sensor.mode_number", spec.sensor.mode_number),
+                              get("sensor.angular_gain", spec.sensor.angular_gain))
+    amin = get("amplitude.min", spec.amplitude.min)
+    amax = get("amplitude.max", spec.amplitude.max)
+    g = get("front_end.gain", spec.front_end.gain)
+    fs = full_scale(get("adc.full_scale", spec.adc.full_scale), g, amax)
     bw = spec.front_end.bandwidth
     return dict(
-        sigma_target_rad=spec.target_sigma_rad,
-        amplitude_min_v=spec.amplitude.min,
-        noise_floor_db=nf,
-        reference_v=spec.reference_v,
-        correlation=spec.correlation,
-        channel_noise_ratio=spec.channel_noise_ratio,
-        full_scale_v=spec.full_scale_v,
-        enob_loss=spec.adc.enob_loss,
-        samples_per_estimate=spec.adc.samples_per_estimate,
-        gain=spec.front_end.gain,
-        bandwidth_hz=np.nan if bw is None else bw,
+        sigma_target_rad=angle / spec.target.level.k,
+        amplitude_min_v=amin,
+        noise_floor_db=get("noise_floor", np.asarray(spec.noise_floor, dtype=float)),
+        reference_v=reference(spec.noise_reference, fs, g, amin, amax),
+        correlation=get("correlation", spec.correlation),
+        channel_noise_ratio=get("channel_noise_ratio", spec.channel_noise_ratio),
+        full_scale_v=fs,
+        enob_loss=get("adc.enob_loss", spec.adc.enob_loss),
+        samples_per_estimate=get("adc.samples_per_estimate", spec.adc.samples_per_estimate),
+        gain=g,
+        bandwidth_hz=get("front_end.bandwidth", np.nan if bw is None else bw),
         level_k=spec.target.level.k,
         reference_scales_with_amplitude=spec.noise_reference == "min_amplitude",
     )
@@ -370,14 +393,13 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     Solution
     """
     out = budget_arrays(**spec_arrays(spec))
-    cases = []
-    for i in range(out["noise_floor_db"].size):
-        feasible = bool(out["feasible"].flat[i])
-        cases.append(Case(**{k: _scalar(k, np.broadcast_to(out[k], out["noise_floor_db"].shape).flat[i],
-                                        feasible) for k in CASE_KEYS}))
+    shape = out["noise_floor_db"].shape
+    cols = {k: np.broadcast_to(out[k], shape).ravel() for k in CASE_KEYS}
+    cases = [Case(**{k: _scalar(k, cols[k][i], bool(cols["feasible"][i])) for k in CASE_KEYS})
+             for i in range(out["noise_floor_db"].size)]
+    # the requirements do not depend on the noise floor
     first = {k: np.ravel(out[k])[0] for k in ("allowed_noise_v", "noise_floor_limit_db",
                                               "adc_bits_noiseless_front_end")}
-    s1 = 1.0
     req = Requirements(
         target_angle_error_rad=spec.target.angle_error,
         target_level=spec.target.level.text,
@@ -385,7 +407,7 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
         target_electrical_rad=spec.target_electrical_rad,
         target_sigma_rad=spec.target_sigma_rad,
         worst_case_amplitude_v=spec.amplitude.min,
-        worst_case_angle_rad=float(worst_case_angle(s1, spec.channel_noise_ratio * s1, spec.correlation)),
+        worst_case_angle_rad=float(worst_case_angle(1.0, spec.channel_noise_ratio, spec.correlation)),
         full_scale_v=spec.full_scale_v,
         noise_reference=spec.noise_reference,
         reference_v=spec.reference_v,
@@ -469,17 +491,31 @@ def exact_worst_rms(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation,
     return res.rms_rad.max(axis=-1)
 
 
-def _angle_grid(amplitude_v, noise_v, q_v, c, r, n_angles):
-    """(u1, u2, s1, s2, rho) over angles in [0, pi) plus the linear worst angle (last axis).
+def channel_totals(noise_v, q_v, channel_noise_ratio, correlation):
+    """Total noise per channel and its correlation, quantisation independent per channel.
 
-    Totals per channel: s1^2 = n^2 + q^2, s2^2 = c^2 n^2 + q^2, correlation
-    r c n^2 / (s1 s2) (quantisation independent between the channels).
+    s1^2 = n^2 + q^2, s2^2 = c^2 n^2 + q^2, correlation r c n^2 / (s1 s2). The covariance
+    q^2 I + n^2 R has the eigenvectors of R, so its worst angle is the analog noise's.
+
+    Returns
+    -------
+    s1, s2 : ndarray
+        [V]
+    rho : ndarray
+        [-]
     """
-    n = np.asarray(noise_v, dtype=float)[..., None]
-    q = np.asarray(q_v, dtype=float)[..., None]
+    n = np.asarray(noise_v, dtype=float)
+    q = np.asarray(q_v, dtype=float)
+    c, r = channel_noise_ratio, correlation
     s1 = np.sqrt(n * n + q * q)
     s2 = np.sqrt((c * n) ** 2 + q * q)
-    rho = r * c * n * n / (s1 * s2)
+    return s1, s2, r * c * n * n / (s1 * s2)
+
+
+def _angle_grid(amplitude_v, noise_v, q_v, c, r, n_angles):
+    """(u1, u2, s1, s2, rho) over angles in [0, pi) plus the linear worst angle (last axis)."""
+    s1, s2, rho = channel_totals(np.asarray(noise_v, dtype=float)[..., None],
+                                 np.asarray(q_v, dtype=float)[..., None], c, r)
     a = np.append(np.linspace(0.0, np.pi, n_angles, endpoint=False), float(worst_case_angle(1.0, c, r)))
     return amplitude_v * np.sin(a), amplitude_v * np.cos(a), s1, s2, rho
 
@@ -566,7 +602,7 @@ def _exact_case(spec, case: Case, ex: _Exact) -> Case:
     fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
     ref = spec.reference_v
     n = ref * 10.0 ** (case.noise_floor_db / 20.0)
-    coverage, target, sig = ex.coverage, ex.target, ex.sig
+    coverage, target = ex.coverage, ex.target
     a_adc, c, r = ex.a_adc, ex.c, ex.r
     rms, excess, limit = ex.rms, ex.excess, ex.limit
     limit_db = 20 * np.log10(limit / ref) if np.isfinite(limit) else np.inf
@@ -644,5 +680,5 @@ def predicted_readout(amplitude_v, noise_v, q_v, channel_noise_ratio, correlatio
     a = np.asarray(amplitude_v, dtype=float)
     lam_r = noise_eigen_max(1.0, channel_noise_ratio, correlation)
     worst = np.sqrt(q_v * q_v + noise_v * noise_v * lam_r) / a
-    mean_var = 0.5 * (noise_v * noise_v * (1 + channel_noise_ratio**2) + 2 * q_v * q_v)
-    return worst, np.sqrt(mean_var) / a
+    s1, s2, _ = channel_totals(noise_v, q_v, channel_noise_ratio, correlation)
+    return worst, np.sqrt(0.5 * (s1 * s1 + s2 * s2)) / a

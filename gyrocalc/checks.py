@@ -249,8 +249,8 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
     -------
     DesignReport
     """
-    from .budget import lsb as lsb_of, quantisation_noise
-    from .errormodel import angle_error, linear_variance, noise_eigen_max, worst_case_angle
+    from .budget import channel_totals, lsb as lsb_of, quantisation_noise
+    from .errormodel import angle_error, noise_eigen_max, worst_case_angle
 
     g = spec.front_end.gain
     fs = spec.full_scale_v
@@ -264,18 +264,14 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
     a_adc = g * spec.amplitude.min
     k = spec.target.level.k
 
-    # totals per channel: s1^2 = q^2 + n^2, s2^2 = q^2 + c^2 n^2, cross term r c n^2
-    s1 = math.sqrt(q * q + n * n)
-    s2 = math.sqrt(q * q + (c * n) ** 2)
-    rho = r * c * n * n / (s1 * s2) if s1 * s2 > 0 else 0.0
+    s1, s2, rho = (float(x) for x in channel_totals(n, q, c, r))
     lam = q * q + float(noise_eigen_max(n, c * n, r))        # lambda_max(S) = q^2 + n^2 lambda_R
-    sigma_lin = math.sqrt(lam) / a_adc
-    worst = float(worst_case_angle(s1, s2, rho))
+    sigma_lin = math.sqrt(lam) / a_adc                       # (13) at the worst angle
+    worst = float(worst_case_angle(1.0, c, r))
     u1, u2 = a_adc * math.sin(worst), a_adc * math.cos(worst)
-    lin_check = math.sqrt(float(linear_variance(u1, u2, s1, s2, rho)))   # = sigma_lin
     exact = angle_error(u1, u2, s1, s2, rho, method="exact")
     std_e, rms_e = float(exact.std_rad), float(exact.rms_rad)
-    departure = max(abs(std_e / lin_check - 1.0), abs(rms_e / lin_check - 1.0))
+    departure = max(abs(std_e / sigma_lin - 1.0), abs(rms_e / sigma_lin - 1.0))
     linear_ok = departure <= LINEAR_TOLERANCE
 
     results = []
@@ -315,7 +311,7 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
     results.append(CheckResult(
         "linear_model", linear_ok, 100 * departure, 100 * LINEAR_TOLERANCE,
         _ratio_db(LINEAR_TOLERANCE, departure), "%",
-        f"exact std {format_angle(std_e)}, rms {format_angle(rms_e)} vs linear {format_angle(lin_check)}: "
+        f"exact std {format_angle(std_e)}, rms {format_angle(rms_e)} vs linear {format_angle(sigma_lin)}: "
         f"off by {100 * departure:.3g} % {'<=' if linear_ok else '>'} {100 * LINEAR_TOLERANCE:g} %"
         + ("" if linear_ok else "; the angle_error check uses the exact statistics")))
     return DesignReport(source, tuple(results), n, "linear" if linear_ok else "exact")

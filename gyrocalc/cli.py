@@ -138,7 +138,7 @@ def _load(spec_file, overrides, flags: dict, extra_blocks=(), *, query: bool = T
     query); otherwise they patch the spec file or the packaged default.
     """
     from .errors import SpecError
-    from .spec import DEFAULT_SPEC, SourceMap, apply_overrides, load_document, validate_spec
+    from .spec import DEFAULT_SPEC, SourceMap, apply_overrides, load_document, set_key, validate_spec
     from .units import parse_amplitude_range
 
     given = {k: v for k, v in flags.items() if v not in (None, ())}
@@ -167,13 +167,7 @@ def _load(spec_file, overrides, flags: dict, extra_blocks=(), *, query: bool = T
             value = {"min": lo, "max": hi}
         elif name == "noise_floor":
             value = list(value) if len(value) > 1 else value[0]
-        node = data
-        for p in path[:-1]:
-            node = node.setdefault(p, {}) if isinstance(node.get(p), dict) or p not in node else node[p]
-        node[path[-1]] = value
-        where.lines[path] = (flag, None)
-        for k in [k for k in where.lines if len(k) > len(path) and k[:len(path)] == path]:
-            where.lines[k] = (flag, None)
+        set_key(data, where, path, value, flag)
     blocks = {k: data.pop(k) for k in extra_blocks if k in data}
     spec = validate_spec(data, where)
     from_flags = spec_file is None and given and query
@@ -481,10 +475,10 @@ def _check_parent(path, option: str) -> None:
 def _require_matplotlib():
     from .errors import GyrocalcError
 
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise GyrocalcError('--plot needs matplotlib: pip install "gyrocalc[plot]"') from None
+    from importlib.util import find_spec
+
+    if find_spec("matplotlib") is None:  # checked before any work, without importing it
+        raise GyrocalcError('--plot needs matplotlib: pip install "gyrocalc[plot]"')
 
 
 # ---------------------------------------------------------------------------------------

@@ -43,7 +43,6 @@ __all__ = [
     "NOISE_REFERENCES",
 ]
 
-SCHEMA_URL = "https://gyrocalc.invalid/schema/spec.json"  # only an identifier, never fetched
 NOISE_REFERENCES = ("full_scale", "max_amplitude", "min_amplitude", "1 V")
 
 
@@ -359,8 +358,7 @@ class Spec:
     @property
     def full_scale_v(self) -> float:
         """ADC full scale (peak). [V]"""
-        fs = self.adc.full_scale
-        return self.front_end.gain * self.amplitude.max if fs is None else fs
+        return full_scale(self.adc.full_scale, self.front_end.gain, self.amplitude.max)
 
     @property
     def target_electrical_rad(self) -> float:
@@ -375,20 +373,37 @@ class Spec:
     @property
     def reference_v(self) -> float:
         """The voltage that 0 dB of noise floor means, at the ADC input. [V]"""
-        g = self.front_end.gain
-        return {
-            "full_scale": self.full_scale_v,
-            "max_amplitude": g * self.amplitude.max,
-            "min_amplitude": g * self.amplitude.min,
-            "1 V": 1.0,
-        }[self.noise_reference]
+        return reference(self.noise_reference, self.full_scale_v, self.front_end.gain,
+                         self.amplitude.min, self.amplitude.max)
+
+
+# The derived quantities as functions, so that a sweep can evaluate them on arrays of
+# swept values (gyrocalc.budget.spec_arrays) with the same rules as the properties.
+
+
+def electrical_target(angle_error, angle: str, mode_number=2, angular_gain=0.277):
+    """alpha* = n K psi* for a rotation target, else the target itself. [rad]"""
+    return mode_number * angular_gain * angle_error if angle == "rotation" else angle_error
 
 
 def _electrical(target, sensor) -> float:
-    """alpha* = n K psi* for a rotation target, else the target itself. [rad]"""
-    if target.angle == "rotation":
-        return sensor.mode_number * sensor.angular_gain * target.angle_error
-    return target.angle_error
+    return electrical_target(target.angle_error, target.angle, sensor.mode_number, sensor.angular_gain)
+
+
+def full_scale(full_scale_v, gain, amplitude_max_v):
+    """The ADC full scale: as given, or by default gain * amplitude.max. [V]"""
+    return gain * amplitude_max_v if full_scale_v is None else full_scale_v
+
+
+def reference(noise_reference: str, full_scale_v, gain, amplitude_min_v, amplitude_max_v):
+    """What 0 dB of noise floor means at the ADC input, for each noise_reference. [V]"""
+    if noise_reference == "full_scale":
+        return full_scale_v
+    if noise_reference == "max_amplitude":
+        return gain * amplitude_max_v
+    if noise_reference == "min_amplitude":
+        return gain * amplitude_min_v
+    return 1.0
 
 
 SECTIONS = (Target, Sensor, Amplitude, Adc, FrontEnd, Spec)
@@ -558,27 +573,37 @@ def apply_overrides(data: dict, where: SourceMap, overrides: list[str] | tuple[s
         parts = key.split(".")
         if not all(parts):
             raise SpecError(f"expected a dotted key such as amplitude.min, got {key!r}", file="--set")
-        node = data
-        for i, p in enumerate(parts[:-1]):
-            child = node.get(p)
-            if child is None:
-                child = node[p] = {}
-            elif not isinstance(child, dict):
-                raise SpecError(f"{'.'.join(parts[:i + 1])} is not a mapping", file="--set", key=key)
-            node = child
-        node[parts[-1]] = value
-        where.lines[tuple(parts)] = ("--set", None)
-        _mark_subtree(where, tuple(parts), value)
+        set_key(data, where, tuple(parts), value, "--set")
     return data
 
 
-def _mark_subtree(where: SourceMap, path: tuple, value: object) -> None:
+def set_key(data: dict, where: SourceMap, path: tuple, value: object, source: str) -> None:
+    """Set ``data[path]`` (creating mappings on the way) and record ``source`` for the key.
+
+    ``source`` (``--set`` or a command-line flag) is where errors in the value will
+    point. A key on the way that holds something else than a mapping is an error.
+    """
+    node = data
+    for i, p in enumerate(path[:-1]):
+        child = node.get(p)
+        if child is None:
+            child = node[p] = {}
+        elif not isinstance(child, dict):
+            file, line = where.locate(path[:i + 1])
+            raise SpecError(f"is not a mapping (so {'.'.join(path)} cannot be set from {source}), got {child!r}",
+                            file=file, line=line, key=".".join(path[:i + 1]))
+        node = child
+    node[path[-1]] = value
+    _mark_subtree(where, path, value, source)
+
+
+def _mark_subtree(where: SourceMap, path: tuple, value: object, source: str) -> None:
+    where.lines[path] = (source, None)
     for k in [k for k in where.lines if len(k) > len(path) and k[: len(path)] == path]:
         del where.lines[k]
     if isinstance(value, dict):
         for k, v in value.items():
-            where.lines[path + (str(k),)] = ("--set", None)
-            _mark_subtree(where, path + (str(k),), v)
+            _mark_subtree(where, path + (str(k),), v, source)
 
 
 def _deep_copy(v):

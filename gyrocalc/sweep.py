@@ -39,7 +39,7 @@ from typing import Iterator
 
 import numpy as np
 
-from .budget import CASE_KEYS, budget_arrays
+from .budget import CASE_KEYS, budget_arrays, spec_arrays
 from .errors import SpecError, UnitError
 from .spec import (KeyedValueError, SourceMap, Spec, _did_you_mean, apply_overrides, load_document, parse_range,
                    validate_spec)
@@ -189,37 +189,8 @@ class Sweep:
 
 def _point_arrays(spec: Spec, vals: dict) -> dict:
     """:func:`budget_arrays` keyword arguments for swept values ``vals`` (key -> array)."""
-    def get(key, default):
-        return np.asarray(vals[key], dtype=float) if key in vals else default
-
-    angle = get("target.angle_error", spec.target.angle_error)
-    if spec.target.angle == "rotation":
-        angle = angle * get("sensor.mode_number", spec.sensor.mode_number) \
-            * get("sensor.angular_gain", spec.sensor.angular_gain)
-    amin = get("amplitude.min", spec.amplitude.min)
-    amax = get("amplitude.max", spec.amplitude.max)
-    g = get("front_end.gain", spec.front_end.gain)
-    fs = get("adc.full_scale", spec.adc.full_scale)
-    if fs is None:
-        fs = g * amax
-    ref = {"full_scale": lambda: fs, "max_amplitude": lambda: g * amax,
-           "min_amplitude": lambda: g * amin, "1 V": lambda: 1.0}[spec.noise_reference]()
-    bw = spec.front_end.bandwidth
-    return dict(
-        sigma_target_rad=angle / spec.target.level.k,
-        amplitude_min_v=amin,
-        noise_floor_db=get("noise_floor", spec.noise_floor[0]),
-        reference_v=ref,
-        correlation=get("correlation", spec.correlation),
-        channel_noise_ratio=get("channel_noise_ratio", spec.channel_noise_ratio),
-        full_scale_v=fs,
-        enob_loss=get("adc.enob_loss", spec.adc.enob_loss),
-        samples_per_estimate=get("adc.samples_per_estimate", spec.adc.samples_per_estimate),
-        gain=g,
-        bandwidth_hz=get("front_end.bandwidth", np.nan if bw is None else bw),
-        level_k=spec.target.level.k,
-        reference_scales_with_amplitude=spec.noise_reference == "min_amplitude",
-    )
+    # a sweep of several spec noise floors puts them on an axis of their own
+    return spec_arrays(spec, {"noise_floor": spec.noise_floor[0], **vals})
 
 
 def run_sweep(sweep: Sweep) -> dict[str, np.ndarray]:

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gyrocalc.budget import budget_arrays, quantisation_noise, solve
+from gyrocalc.budget import budget_arrays, quantisation_noise, solve, spec_arrays
 from gyrocalc.errormodel import linear_variance
 from gyrocalc.spec import load_spec, validate_spec
 
@@ -87,7 +87,7 @@ def test_noise_references():
     for ref, v in [("max_amplitude", 2.0), ("min_amplitude", 0.2), ("1 V", 1.0), ("full_scale", 2.5)]:
         s = base(noise_reference=ref)
         assert s.reference_v == v
-        out = budget_arrays(**__import__("gyrocalc.budget", fromlist=["x"]).spec_arrays(s))
+        out = budget_arrays(**spec_arrays(s))
         assert out["noise_v"][0] == pytest.approx(v * 1e-5)
     s = base(noise_reference="min_amplitude", noise_floor="-20 dB")
     assert solve(s).cases[0].amplitude_min_required_v is None  # noise scales with A_min

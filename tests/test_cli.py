@@ -108,6 +108,17 @@ def test_bad_input_exit_2_one_line(args, msg):
     assert "Traceback" not in r.output
 
 
+def test_flag_into_a_key_that_is_not_a_mapping(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("target: {angle_error: 0.01 deg}\namplitude: {min: 0.2, max: 2}\nnoise_floor: -100 dB\n"
+                 "correlation: 0.2\nadc: 16\n")
+    for args, source in ((["--full-scale", "2.5 V"], "--full-scale"), (["--set", "adc.enob_loss=1"], "--set")):
+        r = run("solve", str(p), *args)
+        assert r.exit_code == 2
+        assert r.stderr == f"error: {p}:5: adc: is not a mapping (so adc.{'full_scale' if source != '--set' else 'enob_loss'} " \
+                           f"cannot be set from {source}), got 16\n"
+
+
 def test_traceback_flag_reraises():
     with pytest.raises(Exception, match="no such file"):
         CliRunner().invoke(main, ["--traceback", "solve", "/nonexistent.yaml"], catch_exceptions=False)

@@ -1,6 +1,5 @@
 """gyrocalc sweep: rows equal solve on the same points; shapes; validation; atomic output."""
 
-import builtins
 import json
 from pathlib import Path
 
@@ -243,14 +242,11 @@ def test_plot_png(tmp_path):
 
 
 def test_plot_without_matplotlib(tmp_path, monkeypatch):
-    real_import = builtins.__import__
+    import importlib.util
 
-    def no_mpl(name, *args, **kwargs):
-        if name == "matplotlib" or name.startswith("matplotlib."):
-            raise ImportError("No module named 'matplotlib'")
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_mpl)
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "matplotlib" else real_find_spec(name, *a))
     out = tmp_path / "rows.csv"
     r = CliRunner().invoke(main, ["sweep", str(SWEEP), "-o", str(out), "--plot", str(tmp_path / "b.png")])
     assert r.exit_code == 2
