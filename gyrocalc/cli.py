@@ -582,27 +582,40 @@ def check(design_files, fmt, junit, overrides):
     the quantiser dithered, the linear model valid.
     """
     from .checks import check_design, load_design
+    from .report import LoadError
 
     _check_parent(junit, "--junit-xml")
-    reports = []
+    show_tb = click.get_current_context().find_root().params.get("traceback", False)
+    results = []  # DesignReport or LoadError, in the order of the files
     for path in design_files:
-        spec, design = load_design(path, overrides)
-        reports.append(check_design(spec, design, source=str(path)))
+        try:
+            spec, design = load_design(path, overrides)
+        except GyrocalcError as exc:
+            # a file that does not load is reported (stderr, JUnit error) and the others
+            # are still checked; bad input wins: exit 2
+            if show_tb:
+                raise
+            click.echo(f"error: {exc}", err=True)
+            results.append(LoadError(str(path), type(exc).__name__, str(exc)))
+            continue
+        results.append(check_design(spec, design, source=str(path)))
+    reports = [r for r in results if not isinstance(r, LoadError)]
     if junit:
-        from .report import write_atomic
+        from .report import junit_xml, write_atomic
 
-        from .report import junit_xml
-
-        write_atomic(junit, junit_xml(reports))
+        write_atomic(junit, junit_xml(results))
     if fmt == "json":
         from .report import dumps
 
-        data = {"passed": all(r.passed for r in reports), "designs": [r.as_dict() for r in reports]}
+        data = {"passed": len(reports) == len(results) and all(r.passed for r in reports),
+                "designs": [r.as_dict() for r in reports]}
         _emit(dumps(data, "json"), None)
     else:
         from .report import check_table
 
         check_table(reports, _console())
+    if len(reports) < len(results):
+        return ExitStatus.BAD_INPUT
     return ExitStatus.OK if all(r.passed for r in reports) else ExitStatus.CHECK_FAILED
 
 

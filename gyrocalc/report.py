@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from .units import format_angle, format_quantity
@@ -318,22 +319,51 @@ def check_table(reports, console) -> None:
         console.print(f"{len(reports) - failed} of {len(reports)} designs pass")
 
 
+@dataclass(frozen=True)
+class LoadError:
+    """A design file that could not be loaded: ``check`` reports it as a JUnit error.
+
+    Attributes
+    ----------
+    source : str
+        The file as given on the command line.
+    type : str
+        The exception's class name, e.g. ``SpecError``.
+    message : str
+        The one-line error text (as printed after ``error:`` on stderr).
+    """
+
+    source: str
+    type: str
+    message: str
+
+
 def junit_xml(reports) -> str:
     """JUnit XML: one ``testsuite`` per design file, one ``testcase`` per check.
 
     A failed check is a ``failure`` element whose message holds the value, limit and
-    margin; GitLab, Jenkins and GitHub test reporters read this format.
+    margin; GitLab, Jenkins and GitHub test reporters read this format. A
+    :class:`LoadError` among ``reports`` (a file that did not load) is a suite of its
+    own with one ``load`` test case holding an ``error`` element. Suites keep the order
+    of ``reports``.
     """
     import xml.etree.ElementTree as ET
 
-    total = sum(len(r.checks) for r in reports)
-    failures = sum(not c.passed for r in reports for c in r.checks)
+    checked = [r for r in reports if not isinstance(r, LoadError)]
+    total = sum(len(r.checks) for r in checked) + (len(reports) - len(checked))
+    failures = sum(not c.passed for r in checked for c in r.checks)
     root = ET.Element("testsuites", name="gyrocalc check", tests=str(total), failures=str(failures),
-                      errors="0", time="0")
-    from pathlib import Path
+                      errors=str(len(reports) - len(checked)), time="0")
 
     for rep in reports:
         stem = Path(rep.source).stem.replace(".", "_")
+        if isinstance(rep, LoadError):
+            suite = ET.SubElement(root, "testsuite", name=rep.source, tests="1", failures="0", errors="1",
+                                  skipped="0", time="0")
+            case = ET.SubElement(suite, "testcase", classname=f"gyrocalc.check.{stem}", name="load",
+                                 time="0", file=rep.source)
+            ET.SubElement(case, "error", message=rep.message, type=rep.type).text = rep.message
+            continue
         suite = ET.SubElement(root, "testsuite", name=rep.source, tests=str(len(rep.checks)),
                               failures=str(sum(not c.passed for c in rep.checks)), errors="0",
                               skipped="0", time="0")
