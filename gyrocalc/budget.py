@@ -76,7 +76,7 @@ def _db(x):
         return 20.0 * np.log10(x)
 
 
-def budget_arrays(*, sigma_target_rad, amplitude_min_v, noise_floor_db, reference_v,
+def budget_arrays(*, sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v,
                   correlation, channel_noise_ratio=1.0, full_scale_v, enob_loss=0.0,
                   samples_per_estimate=1, gain=1.0, bandwidth_hz=np.nan, level_k=1.0,
                   reference_scales_with_amplitude=False):
@@ -86,8 +86,8 @@ def budget_arrays(*, sigma_target_rad, amplitude_min_v, noise_floor_db, referenc
     ----------
     sigma_target_rad : array_like
         Allowed 1-sigma electrical-angle error sigma*. [rad]
-    amplitude_min_v : array_like
-        Smallest envelope amplitude at the input stage, A_min. [V]
+    amplitude_min_v, amplitude_max_v : array_like
+        Envelope amplitude range at the input stage, A_min and A_max. [V]
     noise_floor_db : array_like
         Analog noise of channel 1's envelope estimate against ``reference_v``. [dB]
     reference_v : array_like
@@ -122,12 +122,13 @@ def budget_arrays(*, sigma_target_rad, amplitude_min_v, noise_floor_db, referenc
     # extreme but valid inputs (a 1e300 V full scale) may overflow to inf: such results
     # come out as "no finite answer" (None in JSON), never as a warning
     with np.errstate(all="ignore"):
-        return _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_v, correlation,
+        return _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v,
+                              correlation,
                               channel_noise_ratio, full_scale_v, enob_loss, samples_per_estimate, gain,
                               bandwidth_hz, level_k, reference_scales_with_amplitude)
 
 
-def _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_v, correlation,
+def _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v, correlation,
                    channel_noise_ratio, full_scale_v, enob_loss, samples_per_estimate, gain,
                    bandwidth_hz, level_k, reference_scales_with_amplitude):
     sig = np.asarray(sigma_target_rad, dtype=float)
@@ -158,12 +159,17 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_
 
     with np.errstate(invalid="ignore"):
         q_max = np.sqrt(np.where(feasible, q_room2, np.nan))
-    bits = bits_for(q_max)
-    bits_noiseless = bits_for(budget)
+    bits_classical = bits_for(q_max)
+    bits_noiseless_classical = bits_for(budget)
+    a_max_adc = g * np.asarray(amplitude_max_v, dtype=float)
+    shape = np.broadcast_shapes(*(np.shape(x) for x in (sig, a_adc, a_max_adc, c, r, fs, loss, m, nf, ref, g)))
+    ex = _exact_quantiser(*(np.broadcast_to(x, shape) for x in (
+        sig, a_adc, a_max_adc, noise, c, r, fs, loss, m, lam_r, bits_classical, bits_noiseless_classical)),
+        np.broadcast_to(feasible, shape))
+    bits = ex["bits"]
     q = quantisation_noise(bits, fs, loss, m)
-    with np.errstate(invalid="ignore"):
-        n_max = np.sqrt((budget * budget - q * q) / lam_r)      # largest analog noise with N bits
-        achieved = np.sqrt(q * q + noise * noise * lam_r) / a_adc
+    n_max = ex["n_max"]
+    achieved = ex["achieved"]
     required_db = np.where(feasible, _db(n_max / ref), limit_db)
     sens = n_max / g
     floor_sigma = noise * np.sqrt(lam_r) / a_adc
@@ -175,6 +181,7 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_
         "noise_v": noise,
         "feasible": feasible,
         "adc_bits": bits,
+        "adc_bits_classical": bits_classical,
         "ideal_snr_db": np.round(6.02 * bits + 1.76, 2),
         "lsb_v": step,
         "quantisation_noise_v": q,
@@ -182,18 +189,236 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, noise_floor_db, reference_
         "sensitivity_v_per_sqrt_hz": sens / np.sqrt(np.asarray(bandwidth_hz, dtype=float)),
         "noise_floor_required_db": required_db,
         "margin_db": required_db - nf,
+        "noise_floor_lowest_db": _db(ex["n_min"] / ref),
         "achieved_sigma_rad": achieved,
         "achieved_angle_error_rad": np.asarray(level_k, dtype=float) * achieved,
         "floor_sigma_rad": floor_sigma,
         "amplitude_min_required_v": a_needed,
         # the quantiser sees the per-sample noise n sqrt(M) (n is the noise of the
-        # M-sample estimate); the LSB/sqrt(12) model needs it to be >= LSB/2
-        # 1.0 / 0.0, NaN where infeasible (no ADC, so no question of dither)
+        # M-sample estimate); 1.0 / 0.0, NaN where infeasible (no ADC, so no question)
         "dithered": np.where(feasible, (noise * np.sqrt(m) >= 0.5 * step).astype(float), np.nan),
+        "adc_bits_with_dither": ex["dither_bits"],
+        "dither_v": ex["dither_v"],
+        "dither_lsb": ex["dither_v"] / lsb(ex["dither_bits"], fs, loss),
+        "achieved_with_dither_rad": np.asarray(level_k, dtype=float) * ex["dither_achieved"],
         "allowed_noise_v": allowed,
         "noise_floor_limit_db": limit_db,
-        "adc_bits_noiseless_front_end": bits_noiseless,
+        "adc_bits_noiseless_front_end": ex["bits_noiseless"],
     }
+
+
+#: relative slack on the target when comparing the exact worst case with it (round-off)
+_TARGET_RTOL = 1e-12
+#: the largest resolution searched for [bit]
+_MAX_BITS = 64
+#: dither levels tried, per sample, in LSB of the reduced resolution
+_DITHER_GRID_LSB = np.geomspace(0.02, 2.0, 13)
+
+
+def _bracketed_root(f, lo, hi, iterations=60):
+    """Root of f(k, n) between lo (f <= 0) and hi (f >= 0), per point, on a log scale (Illinois).
+
+    ``f(k, n)`` evaluates the points ``k`` (indices into lo/hi) at noises ``n``.
+
+    Returns
+    -------
+    below, above : ndarray
+        The final bracket: f <= 0 at ``below``, f > 0 at ``above`` (1e-9 apart in log).
+    """
+    k_all = np.arange(lo.size)
+    x_lo, x_hi = np.log(np.maximum(lo, 1e-300)), np.log(hi)
+    f_lo, f_hi = f(k_all, np.exp(x_lo)), f(k_all, np.exp(x_hi))
+    done = (f_hi <= 0) | (x_hi - x_lo < 1e-12)
+    side = np.zeros(lo.size)
+    for _ in range(iterations):
+        act = np.flatnonzero(~done)
+        if act.size == 0:
+            break
+        den = f_hi[act] - f_lo[act]
+        x = np.where(den != 0, (x_lo[act] * f_hi[act] - x_hi[act] * f_lo[act]) / np.where(den != 0, den, 1.0),
+                     0.5 * (x_lo[act] + x_hi[act]))
+        x = np.clip(x, x_lo[act], x_hi[act])
+        fx = f(act, np.exp(x))
+        below = fx <= 0
+        a, b = act[below], act[~below]
+        x_lo[a], f_lo[a] = x[below], fx[below]
+        x_hi[b], f_hi[b] = x[~below], fx[~below]
+        # Illinois: halve the stale end's value when the same end moves twice
+        f_hi[a] = np.where(side[a] == 1, 0.5 * f_hi[a], f_hi[a])
+        f_lo[b] = np.where(side[b] == -1, 0.5 * f_lo[b], f_lo[b])
+        side[a], side[b] = 1, -1
+        conv = act[(x_hi[act] - x_lo[act]) < 1e-9]
+        done[conv] = True
+    return np.where(f_hi <= 0, hi, np.exp(x_lo)), np.exp(x_hi)
+
+
+def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c, bits0_c, feasible):
+    """Bits, sensitivity and dither from the exact statistics of the real quantiser.
+
+    The classical bits are a lower bound (the exact worst case over the torus of
+    fractional positions is at least the classical one: lambda_max is convex and the
+    torus average of the error's mean-square matrix is the classical covariance), so
+    the search climbs from them. Vectorised over the points; every evaluation is one
+    batched :func:`gyrocalc.quantiser.worst_case_rms` call.
+
+    Returns
+    -------
+    dict of ndarray
+        ``bits``, ``achieved`` (worst-case 1-sigma RMS at those bits) and ``n_max``
+        (the largest analog noise that still meets the target with them), NaN where
+        infeasible; ``bits_noiseless`` (no analog noise at all); ``dither_bits``,
+        ``dither_v``, ``dither_achieved``: fewer bits that meet the target with added
+        dither (independent per channel, per sample), NaN where dither does not help.
+    """
+    from .quantiser import worst_case_rms
+
+    shape = sig.shape
+    flat = [np.ravel(x) for x in (sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c, bits0_c, feasible)]
+    sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c, bits0_c, feasible = flat
+    out = {k: np.full(sig.shape, np.nan) for k in ("bits", "achieved", "n_max", "n_min", "bits_noiseless",
+                                                   "dither_bits", "dither_v", "dither_achieved")}
+
+    def err(i, nn, bb, dith=0.0):
+        ix = (slice(None),) + (None,) * (np.ndim(nn) - 1) if np.ndim(nn) > 1 else slice(None)
+        sel = lambda x: x[i][ix]  # noqa: E731
+        return worst_case_rms(sel(a_min), sel(a_max), nn, sel(r), sel(c), bb, sel(fs), sel(loss), sel(m), dith)
+
+    def climb(i, nn, start):
+        """Smallest bits >= start meeting the target at analog noise nn (points i)."""
+        bits = np.full(i.shape, np.nan)
+        achieved = np.full(i.shape, np.nan)
+        todo = np.arange(i.size)
+        base = start.copy()
+        while todo.size:
+            cand = base[todo][:, None] + np.arange(4.0)
+            e = err(i[todo], np.broadcast_to(nn[todo][:, None], cand.shape), cand)
+            ok = e <= sig[i[todo]][:, None] * (1.0 + _TARGET_RTOL)
+            hit = ok.any(axis=1)
+            k = np.argmax(ok, axis=1)
+            bits[todo[hit]] = cand[hit, k[hit]]
+            achieved[todo[hit]] = e[hit, k[hit]]
+            base[todo] += 4.0
+            todo = todo[~hit & (base[todo] <= _MAX_BITS)]
+        return bits, achieved
+
+    # beyond _MAX_BITS (or for inputs with no finite answer) the exact model is not
+    # evaluated: such designs are reported with the classical numbers
+    ok0 = np.isfinite(bits0_c) & (bits0_c <= _MAX_BITS) & np.isfinite(a_min) & (a_min > 0)
+    out["bits_noiseless"] = np.where(ok0, np.nan, bits0_c)
+    if ok0.any():
+        # without analog noise the answer does not depend on the noise floor: solve each
+        # distinct design once
+        k0 = np.flatnonzero(ok0)
+        rows = np.stack([sig, a_min, a_max, c, r, fs, loss, m, bits0_c], axis=1)[k0]
+        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        b0, _ = climb(k0[first], np.zeros(first.size), bits0_c[k0[first]])
+        out["bits_noiseless"][k0] = b0[np.ravel(inverse)]
+    qc = 2.0 * fs / np.exp2(bits_c - loss) / np.sqrt(12.0 * m)
+    classical = feasible & ~(np.isfinite(bits_c) & (bits_c <= _MAX_BITS) & ok0)
+    out["bits"][classical] = bits_c[classical]
+    out["achieved"][classical] = (np.sqrt(qc * qc + noise * noise * lam_r) / a_min)[classical]
+    out["n_max"][classical] = (np.sqrt(np.maximum((sig * a_min) ** 2 - qc * qc, 0.0) / lam_r))[classical]
+    i = np.flatnonzero(feasible & ~classical)
+    if i.size == 0:
+        return {k: v.reshape(shape) for k, v in out.items()}
+    bits, achieved = climb(i, noise[i], bits_c[i])
+    out["bits"][i], out["achieved"][i] = bits, achieved
+    # sensitivity: the largest analog noise meeting the target with these bits. The
+    # classical one is an upper end (exact >= classical). The real quantiser's worst case
+    # is the classical one times a factor that varies slowly with the noise once the
+    # noise approaches dithering, so the classical inverse of the target divided by that
+    # factor converges in a few steps; a bracketed root (Illinois) finishes what does not.
+    q = 2.0 * fs[i] / np.exp2(bits - loss[i]) / np.sqrt(12.0 * m[i])
+    budget = sig[i] * a_min[i]
+    lam = lam_r[i]
+
+    def classical_inverse(target_rms):
+        return np.sqrt(np.maximum((target_rms * a_min[i]) ** 2 - q * q, 0.0) / lam)
+
+    def classical_err(nn):
+        return np.sqrt(q * q + nn * nn * lam) / a_min[i]
+
+    hi = classical_inverse(sig[i])
+    lo = np.minimum(noise[i], hi)
+    # x0 = the classical answer, x1 = one fixed-point step, then secant steps in log(n)
+    e0 = err(i, hi, bits)
+    x0, g0 = np.log(hi), e0 / sig[i] - 1.0
+    x1 = np.log(np.maximum(classical_inverse(sig[i] * classical_err(hi) / e0), lo))
+    n_max = np.where(np.abs(g0) <= 1e-10, hi, np.nan)
+    todo = np.isnan(n_max)
+    for _ in range(6):
+        k = np.flatnonzero(todo)
+        if k.size == 0:
+            break
+        g1 = err(i[k], np.exp(x1[k]), bits[k]) / sig[i[k]] - 1.0
+        conv = np.abs(g1) <= 1e-10
+        # the answer must meet the target: a residual excess g shrinks n by ~g
+        n_max[k[conv]] = np.exp(x1[k[conv]]) * (1.0 - np.maximum(g1[conv], 0.0))
+        todo[k[conv]] = False
+        den = g1 - g0[k]
+        step = np.where(den != 0, g1 * (x1[k] - x0[k]) / np.where(den != 0, den, 1.0), 0.0)
+        x0[k], g0[k] = x1[k], g1
+        x1[k] = np.clip(x1[k] - step, np.log(np.maximum(lo[k], 1e-300)), np.log(hi[k]))
+    if todo.any():
+        k = np.flatnonzero(todo)
+        n_max[k], _ = _bracketed_root(lambda kk, nn: err(i[k[kk]], nn, bits[k[kk]]) - sig[i[k[kk]]], lo[k], hi[k])
+    out["n_max"][i] = n_max
+    # below the design's noise the quantiser may need the noise as dither: the lowest
+    # analog noise with which these bits still meet the target (none if noiseless works)
+    e_zero = err(i, np.zeros(i.size), bits)
+    need = np.flatnonzero(e_zero > sig[i] * (1.0 + _TARGET_RTOL))
+    if need.size:
+        k = i[need]
+        tiny = 1e-4 * 2.0 * fs[k] / np.exp2(bits[need] - loss[k]) / np.sqrt(m[k])   # 1e-4 LSB per sample
+        _, out["n_min"][k] = _bracketed_root(lambda kk, nn: sig[k[kk]] - err(k[kk], nn, bits[need][kk]),
+                                             np.minimum(tiny, noise[k]), noise[k])
+    # dither: fewer bits (down to the classical count) that meet the target with noise
+    # added before the quantiser, independent per channel
+    j = np.flatnonzero(bits > bits_c[i])
+    if j.size:
+        ii = i[j]
+        found = np.full(j.size, np.nan)
+        d_best = np.full(j.size, np.nan)
+        e_best = np.full(j.size, np.nan)
+        for extra in range(int(np.max(bits[j] - bits_c[ii]))):
+            nb = bits_c[ii] + extra
+            act = np.isnan(found) & (nb < bits[j])
+            if not act.any():
+                break
+            ia = ii[act]
+            step = 2.0 * fs[ia] / np.exp2(nb[act] - loss[ia])
+            dgrid = step[:, None] * _DITHER_GRID_LSB
+            e = err(ia, np.broadcast_to(noise[ia][:, None], dgrid.shape),
+                    np.broadcast_to(nb[act][:, None], dgrid.shape), dgrid)
+            k = np.argmin(e, axis=1)
+            hopeless = e[np.arange(ia.size), k] > 1.05 * sig[ia]
+            if hopeless.all():
+                continue
+            # golden-section refinement of log(dither) between the neighbours of the best
+            lo_d = np.log(dgrid[np.arange(ia.size), np.maximum(k - 1, 0)])
+            hi_d = np.log(dgrid[np.arange(ia.size), np.minimum(k + 1, dgrid.shape[1] - 1)])
+            gr = 0.5 * (math.sqrt(5.0) - 1.0)
+            for _ in range(12):
+                x1 = hi_d - gr * (hi_d - lo_d)
+                x2 = lo_d + gr * (hi_d - lo_d)
+                e12 = err(ia, np.stack([noise[ia]] * 2, axis=1), np.stack([nb[act]] * 2, axis=1),
+                          np.exp(np.stack([x1, x2], axis=1)))
+                left = e12[:, 0] <= e12[:, 1]
+                hi_d = np.where(left, x2, hi_d)
+                lo_d = np.where(left, lo_d, x1)
+            d = np.exp(0.5 * (lo_d + hi_d))
+            e_d = err(ia, noise[ia], nb[act], d)
+            e_min = np.minimum(e_d, e[np.arange(ia.size), k])
+            d = np.where(e_d <= e[np.arange(ia.size), k], d, dgrid[np.arange(ia.size), k])
+            good = e_min <= sig[ia] * (1.0 + _TARGET_RTOL)
+            pos = np.flatnonzero(act)[good]
+            found[pos] = nb[act][good]
+            d_best[pos] = d[good]
+            e_best[pos] = e_min[good]
+        out["dither_bits"][ii] = found
+        out["dither_v"][ii] = d_best
+        out["dither_achieved"][ii] = e_best
+    return {k: v.reshape(shape) for k, v in out.items()}
 
 
 #: The per-case output keys, in output order (JSON, CSV columns, sweep rows).
@@ -208,16 +433,26 @@ CASE_KEYS = (
     "sensitivity_v_per_sqrt_hz",
     "noise_floor_required_db",
     "margin_db",
+    "noise_floor_lowest_db",
     "achieved_sigma_rad",
     "achieved_angle_error_rad",
     "floor_sigma_rad",
     "amplitude_min_required_v",
     "dithered",
+    "adc_bits_classical",
+    "adc_bits_with_dither",
+    "dither_v",
+    "dither_lsb",
+    "achieved_with_dither_rad",
 )
 
 # keys that are meaningless where the case is infeasible
 _NEEDS_BITS = {"adc_bits", "ideal_snr_db", "lsb_v", "quantisation_noise_v", "sensitivity_v",
-               "sensitivity_v_per_sqrt_hz", "achieved_sigma_rad", "achieved_angle_error_rad", "dithered"}
+               "sensitivity_v_per_sqrt_hz", "achieved_sigma_rad", "achieved_angle_error_rad", "dithered",
+               "adc_bits_classical", "adc_bits_with_dither", "dither_v", "dither_lsb", "achieved_with_dither_rad",
+               "noise_floor_lowest_db"}
+#: integer-valued columns (None where there is no number)
+INT_KEYS = {"adc_bits", "adc_bits_classical", "adc_bits_with_dither", "adc_bits_noiseless_front_end"}
 
 
 def _scalar(key, value, feasible):
@@ -228,7 +463,7 @@ def _scalar(key, value, feasible):
         return bool(v)
     if isinstance(v, float) and not math.isfinite(v):
         return None
-    if key == "adc_bits":
+    if key in INT_KEYS:
         return int(v)
     return float(v)
 
@@ -286,6 +521,18 @@ class Requirements:
 class Case:
     """The design for one noise floor. Attributes are :data:`CASE_KEYS` (SI, dB, rad).
 
+    ``adc_bits`` is the smallest resolution whose exact worst-case error (the real
+    quantiser's statistics, :mod:`gyrocalc.quantiser`) meets the target, and
+    ``achieved_*`` that worst case; ``adc_bits_classical`` is what the LSB/sqrt(12)
+    model alone would ask for (never more). Where added dither lets fewer bits meet the
+    target, ``adc_bits_with_dither`` is the fewest, ``dither_v`` the dither to add (per
+    sample, at the ADC input, independent between the channels; ``dither_lsb`` in LSB of
+    that resolution) and ``achieved_with_dither_rad`` the worst case then; all None
+    otherwise. ``sensitivity_v`` is the largest analog noise with which ``adc_bits`` still
+    meet the target; ``noise_floor_lowest_db`` the lowest floor with which they still do,
+    where less noise would leave the quantiser undithered enough to miss (None where even
+    a noiseless front end meets the target with these bits).
+
     ``adc_bits`` and the quantities that depend on it are None when not feasible;
     ``noise_floor_required_db`` is then the noise-floor limit and ``margin_db`` how far
     the given floor is above it, and ``amplitude_min_required_v`` the smallest amplitude
@@ -302,11 +549,17 @@ class Case:
     sensitivity_v_per_sqrt_hz: float | None
     noise_floor_required_db: float
     margin_db: float
+    noise_floor_lowest_db: float | None
     achieved_sigma_rad: float | None
     achieved_angle_error_rad: float | None
     floor_sigma_rad: float
     amplitude_min_required_v: float | None
     dithered: bool | None
+    adc_bits_classical: int | None = None
+    adc_bits_with_dither: int | None = None
+    dither_v: float | None = None
+    dither_lsb: float | None = None
+    achieved_with_dither_rad: float | None = None
 
 
 @dataclass(frozen=True)
@@ -360,6 +613,7 @@ def spec_arrays(spec, values: dict | None = None) -> dict:
     return dict(
         sigma_target_rad=angle / spec.target.level.k,
         amplitude_min_v=amin,
+        amplitude_max_v=amax,
         noise_floor_db=get("noise_floor", np.asarray(spec.noise_floor, dtype=float)),
         reference_v=reference(spec.noise_reference, fs, g, amin, amax),
         correlation=get("correlation", spec.correlation),
@@ -433,12 +687,6 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     else:
         raise ValueError(f"unknown method {method!r}; expected 'linear' or 'exact'")
     for c in cases:
-        if c.feasible and not c.dithered:
-            warnings.append(
-                f"noise floor {c.noise_floor_db:g} dB: the analog noise per sample is below LSB/2 of the "
-                f"{c.adc_bits}-bit ADC, so it does not dither the quantiser and the LSB/sqrt(12) "
-                "model does not hold; the error becomes a deterministic function of angle "
-                "(check with `gyrocalc simulate`)")
         if c.feasible and c.adc_bits > MAX_PRACTICAL_BITS:
             warnings.append(
                 f"noise floor {c.noise_floor_db:g} dB: {c.adc_bits} bits is beyond any ADC "
@@ -549,34 +797,69 @@ def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, 
 
 
 class _Exact:
-    """The exact criterion for a spec: excess(n, q) > 0 where the design misses.
+    """The exact criterion for a spec: excess(n, bits) > 0 where the design misses.
 
     The criterion is the exact worst-case RMS error <= sigma* (bias included), or, for
     a target stated as a coverage probability p, the exact worst-case probability of
     |error| <= alpha* at least p (the exact distribution's quantile instead of k sigma).
+
+    The analog part is exact (seed (3), (4)) with the classical quantisation noise as a
+    Gaussian term; the real quantiser enters as the factor by which its exact worst case
+    (:func:`gyrocalc.quantiser.worst_case_rms`) exceeds the classical one, both to first
+    order, applied to the error (for a coverage target, to the error's scale). Both
+    limits are exact: where the noise dithers the quantiser the factor is 1, and where
+    the noise is small against the amplitude the exact statistics are the linear ones.
     """
 
     def __init__(self, spec, lin_limit_v: float):
         self.spec = spec
         self.sig = spec.target_sigma_rad
         self.a_adc = spec.front_end.gain * spec.amplitude.min
+        self.a_max = spec.front_end.gain * spec.amplitude.max
         self.c, self.r = spec.channel_noise_ratio, spec.correlation
+        self.lam_r = float(noise_eigen_max(1.0, self.c, self.r))
         self.coverage = spec.target.level.coverage
         self.target = spec.target_electrical_rad
         if self.coverage is None:
             reachable = self.sig < np.pi / np.sqrt(3.0) * (1 - 1e-9)  # the RMS of a uniform angle is the most
         else:
             reachable = self.target < np.pi
-        self.limit = (_root_log(lambda nn: self.excess(nn, 0.0), lin_limit_v / 2, lin_limit_v * 2)
+        self.limit = (_root_log(lambda nn: self.excess(nn, None), lin_limit_v / 2, lin_limit_v * 2)
                       if reachable else np.inf)
 
-    def rms(self, n, q):
-        return float(exact_worst_rms(self.a_adc, n, q, self.c, self.r))
+    def q(self, bits):
+        spec = self.spec
+        return 0.0 if bits is None else float(quantisation_noise(bits, spec.full_scale_v, spec.adc.enob_loss,
+                                                                 spec.adc.samples_per_estimate))
 
-    def excess(self, n, q):
+    def factor(self, n, bits) -> float:
+        """Exact-quantiser worst case over the classical one (first order). [-]"""
+        if bits is None:
+            return 1.0
+        from .quantiser import worst_case_rms
+
+        spec = self.spec
+        q = self.q(bits)
+        classical = np.sqrt(q * q + n * n * self.lam_r) / self.a_adc
+        real = worst_case_rms(self.a_adc, self.a_max, n, self.r, self.c, bits, spec.full_scale_v,
+                              spec.adc.enob_loss, spec.adc.samples_per_estimate)
+        return float(real / classical)
+
+    def rms(self, n, bits):
+        return float(exact_worst_rms(self.a_adc, n, self.q(bits), self.c, self.r)) * self.factor(n, bits)
+
+    def excess(self, n, bits):
         if self.coverage is None:
-            return self.rms(n, q) - self.sig
-        return self.coverage - float(exact_worst_coverage(self.target, self.a_adc, n, q, self.c, self.r))
+            return self.rms(n, bits) - self.sig
+        t = self.target / self.factor(n, bits)
+        return self.coverage - float(exact_worst_coverage(t, self.a_adc, n, self.q(bits), self.c, self.r))
+
+    def quantile(self, n, bits) -> float:
+        """Half-width holding the error with the target's coverage at the worst angle. [rad]"""
+        f = self.factor(n, bits)
+        q = self.q(bits)
+        return f * _root_log(lambda t: self.coverage - float(exact_worst_coverage(
+            t, self.a_adc, n, q, self.c, self.r)), self.target / 2, self.target * 2)
 
     def worst_angle(self) -> float:
         """Angle in [0, pi) of the largest exact RMS at the noise-floor limit. [rad]"""
@@ -588,10 +871,8 @@ class _Exact:
         return float(np.arctan2(u1, u2)[np.argmax(rms)] % np.pi)
 
     def noiseless_bits(self) -> int:
-        spec = self.spec
-        fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
-        bits = int(np.floor(loss)) + 1
-        while self.excess(0.0, float(quantisation_noise(bits, fs, loss, m))) > 0 and bits < 64:
+        bits = int(np.floor(self.spec.adc.enob_loss)) + 1
+        while self.excess(0.0, bits) > 0 and bits < _MAX_BITS:
             bits += 1
         return bits
 
@@ -602,44 +883,45 @@ def _exact_case(spec, case: Case, ex: _Exact) -> Case:
     fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
     ref = spec.reference_v
     n = ref * 10.0 ** (case.noise_floor_db / 20.0)
-    coverage, target = ex.coverage, ex.target
-    a_adc, c, r = ex.a_adc, ex.c, ex.r
+    coverage = ex.coverage
     rms, excess, limit = ex.rms, ex.excess, ex.limit
     limit_db = 20 * np.log10(limit / ref) if np.isfinite(limit) else np.inf
     # only s/A matters with an ideal ADC: the amplitude that brings n to the limit
     a_needed = (None if spec.noise_reference == "min_amplitude" or not np.isfinite(limit)
                 else spec.amplitude.min * n / limit)
-    if not excess(n, 0.0) < 0:
+    if not excess(n, None) < 0:
         return replace(case, feasible=False, adc_bits=None, ideal_snr_db=None, lsb_v=None,
                        quantisation_noise_v=None, sensitivity_v=None, sensitivity_v_per_sqrt_hz=None,
                        noise_floor_required_db=float(limit_db), margin_db=float(limit_db - case.noise_floor_db),
                        achieved_sigma_rad=None, achieved_angle_error_rad=None,
-                       floor_sigma_rad=rms(n, 0.0), amplitude_min_required_v=a_needed, dithered=None)
+                       floor_sigma_rad=rms(n, None), amplitude_min_required_v=a_needed, dithered=None,
+                       adc_bits_classical=None, adc_bits_with_dither=None, dither_v=None, dither_lsb=None,
+                       achieved_with_dither_rad=None)
     bits = case.adc_bits if case.adc_bits is not None else int(np.floor(loss)) + 1
-    qn = lambda b: float(quantisation_noise(b, fs, loss, m))  # noqa: E731
-    while bits > np.floor(loss) + 1 and excess(n, qn(bits - 1)) <= 0:
+    while bits > np.floor(loss) + 1 and excess(n, bits - 1) <= 0:
         bits -= 1
-    while excess(n, qn(bits)) > 0:
+    while excess(n, bits) > 0:
         bits += 1
-    q = qn(bits)
-    n_max = _root_log(lambda nn: excess(nn, q), max(n, 1e-300), limit)
-    achieved = rms(n, q)
+    n_max = _root_log(lambda nn: excess(nn, bits), max(n, 1e-300), limit)
+    achieved = rms(n, bits)
     if coverage is None:
         achieved_at_level = spec.target.level.k * achieved
     else:  # the exact quantile: the half-width that holds the error with probability p
-        achieved_at_level = _root_log(
-            lambda t: coverage - float(exact_worst_coverage(t, a_adc, n, q, c, r)), target / 2, target * 2)
+        achieved_at_level = ex.quantile(n, bits)
     bw = spec.front_end.bandwidth
     req_db = 20 * np.log10(n_max / ref)
     step = float(lsb(bits, fs, loss))
+    keep_dither = case.adc_bits_with_dither is not None and case.adc_bits_with_dither < bits
     return replace(
         case, feasible=True, adc_bits=int(bits), ideal_snr_db=round(6.02 * bits + 1.76, 2), lsb_v=step,
-        quantisation_noise_v=q, sensitivity_v=n_max / g,
+        quantisation_noise_v=ex.q(bits), sensitivity_v=n_max / g,
         sensitivity_v_per_sqrt_hz=None if bw is None else n_max / g / np.sqrt(bw),
         noise_floor_required_db=float(req_db), margin_db=float(req_db - case.noise_floor_db),
         achieved_sigma_rad=achieved, achieved_angle_error_rad=achieved_at_level,
-        floor_sigma_rad=rms(n, 0.0), amplitude_min_required_v=a_needed,
-        dithered=bool(n * np.sqrt(m) >= 0.5 * step))
+        floor_sigma_rad=rms(n, None), amplitude_min_required_v=a_needed,
+        dithered=bool(n * np.sqrt(m) >= 0.5 * step),
+        **({} if keep_dither else dict(adc_bits_with_dither=None, dither_v=None, dither_lsb=None,
+                                       achieved_with_dither_rad=None)))
 
 
 def linear_model_departure(spec, case: Case) -> float | None:

@@ -22,17 +22,16 @@ LSB = 2 FS / 2^(N - enob_loss), independent per channel: S = q^2 I + n^2 R,
 R = [[1, r c], [r c, c^2]] (see :mod:`gyrocalc.budget`). The checks:
 
 ``angle_error``
-    The worst-case error k sigma, sigma = sqrt(lambda_max(S)) / (G A_min) (linear model,
-    seed (13), worst angle), must not exceed target / 10^(margin/20). When the
-    ``linear_model`` check fails, k times the exact RMS error (bias included) is used.
+    The worst-case error k sigma over every angle and every amplitude in
+    [A_min, A_max] through the real N-bit quantiser (:func:`gyrocalc.quantiser.worst_case_rms`:
+    exact in every noise regime, the deterministic quantisation error included where the
+    noise does not dither the quantiser) must not exceed target / 10^(margin/20). When
+    the ``linear_model`` check fails, the exact statistics' RMS (seed (3), (4)) times
+    the real quantiser's factor over LSB/sqrt(12) is used.
 ``clipping``
     G A_max + 4.5 n sqrt(M) <= FS: the largest signal plus 4.5 standard deviations of
     the per-sample analog noise (exceeded with probability 7e-6 per sample on one side)
     fits the ADC.
-``dither``
-    The per-sample analog noise n sqrt(M) >= LSB/2, the condition for the LSB/sqrt(12)
-    model; otherwise the error is a deterministic function of the angle
-    (``gyrocalc simulate`` shows it).
 ``linear_model``
     At A_min and the worst angle the exact standard deviation and RMS (seed (3), (4),
     :func:`gyrocalc.errormodel.angle_error` ``method="exact"``) are within 1 % of the
@@ -67,7 +66,7 @@ __all__ = ["Design", "CheckResult", "DesignReport", "CHECKS", "CLIP_SIGMAS", "LI
            "load_design", "check_design", "design_from_mapping"]
 
 #: checks in report order
-CHECKS = ("angle_error", "clipping", "dither", "linear_model")
+CHECKS = ("angle_error", "clipping", "linear_model")
 #: largest relative departure of the exact statistics from the linear model
 LINEAR_TOLERANCE = 0.01
 
@@ -275,20 +274,28 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
     linear_ok = departure <= LINEAR_TOLERANCE
 
     results = []
-    # 1. angle error
+    # 1. angle error, through the real quantiser (exact in every noise regime)
+    from .quantiser import worst_case_rms
+
     target = spec.target_electrical_rad
     limit = target / 10.0 ** (design.margin / 20.0)
-    achieved = k * (sigma_lin if linear_ok else rms_e)
+    quant = float(worst_case_rms(a_adc, g * spec.amplitude.max, n, r, c, bits, fs, loss, m))
+    factor = quant / sigma_lin                               # real quantiser over LSB/sqrt(12)
+    achieved = k * (quant if linear_ok else rms_e * factor)
     level = spec.target.level.text
     how = "" if linear_ok else (f" (exact statistics: the linear model is off by "
                                 f"{100 * departure:.3g} %, so k times the exact RMS is used)")
+    per_sample = n * math.sqrt(m)
+    if per_sample < 0.5 * step:
+        how += (f"; the noise ({per_sample / step:.2g} LSB per sample) does not dither the quantiser, so the "
+                f"error is that of the real quantiser, {factor:.3g} times the LSB/sqrt(12) model's")
     req = f"target {format_angle(target)}" + (f" less {design.margin:g} dB margin = {format_angle(limit)}"
                                               if design.margin else "")
     ok = achieved <= limit
     results.append(CheckResult(
         "angle_error", ok, achieved, limit, _ratio_db(limit, achieved), "rad",
-        f"worst-case error {format_angle(achieved)} ({level}) at A_min = "
-        f"{format_quantity(spec.amplitude.min, 'V')} and {math.degrees(worst):.0f} deg "
+        f"worst-case error {format_angle(achieved)} ({level}) over every angle and A_min..A_max = "
+        f"{format_quantity(spec.amplitude.min, 'V')}..{format_quantity(spec.amplitude.max, 'V')} "
         f"{'<=' if ok else '>'} {req}{how}"))
     # 2. clipping
     peak = g * spec.amplitude.max + CLIP_SIGMAS * n * math.sqrt(m)
@@ -298,15 +305,6 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
         f"largest input G A_max + {CLIP_SIGMAS:g} sigma noise = {format_quantity(peak, 'V')} "
         f"{'<=' if ok else '>'} full scale {format_quantity(fs, 'V')}"
         + ("" if ok else ": the ADC clips at the largest amplitude")))
-    # 3. dither
-    per_sample = n * math.sqrt(m)
-    ok = per_sample >= 0.5 * step
-    results.append(CheckResult(
-        "dither", ok, per_sample, 0.5 * step, _ratio_db(per_sample, 0.5 * step), "V",
-        f"analog noise per sample {format_quantity(per_sample, 'V')} {'>=' if ok else '<'} LSB/2 = "
-        f"{format_quantity(0.5 * step, 'V')} of the {bits}-bit ADC"
-        + ("" if ok else ": the noise does not dither the quantiser, the LSB/sqrt(12) model does not "
-           "hold and the error depends on the angle; check the design with `gyrocalc simulate`")))
     # 4. linear model
     results.append(CheckResult(
         "linear_model", linear_ok, 100 * departure, 100 * LINEAR_TOLERANCE,

@@ -364,16 +364,19 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
 def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, trials, seed, fmt):
     """Simulate the read-out: carriers, noise, N-bit quantiser, coherent demodulation, atan2.
 
-    Reports the achieved worst-case and RMS angle error next to the linear prediction
-    for the same design. Without --adc-bits, the bits `solve` requires; without
-    --noise-floor, the spec's first noise floor that meets the target.
+    Reports, per amplitude, the simulated RMS error at the worst angle (found by the
+    exact quantiser model, so the estimate is unbiased) with its standard error, the
+    exact prediction angle by angle, and a verdict against the target. Without
+    --adc-bits, the bits `solve` requires; without --noise-floor, the spec's first
+    noise floor that meets the target.
     """
     import math
 
     import numpy as np
 
-    from .budget import predicted_readout, quantisation_noise, solve as solve_spec
+    from .budget import quantisation_noise, solve as solve_spec
     from .montecarlo import simulate_readout
+    from .quantiser import angle_error_quantised, search_worst_angle
 
     if noise_floor:
         _quantity("--noise-floor", noise_floor, "level")  # a bad value is the flag's error, not --set's
@@ -397,9 +400,15 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
         amps = amps[:1]
     n = spec.reference_v * 10.0 ** (nf / 20.0)
     fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
+    c, r = spec.channel_noise_ratio, spec.correlation
     q = float(quantisation_noise(adc_bits, fs, loss, m))
-    grid = np.linspace(0.0, 2.0 * math.pi, angles, endpoint=False)
-    total = amps.size * angles * trials * m
+    chain = dict(noise_v=n, correlation=r, channel_noise_ratio=c, adc_bits=adc_bits, full_scale_v=fs,
+                 enob_loss=loss, samples_per_estimate=m)
+    # the worst angle of each amplitude, from the exact model: chosen without the
+    # simulation's own noise, so the simulated RMS there is an unbiased estimate of it
+    worst = [search_worst_angle(float(a), **chain) for a in amps]
+    grid = np.concatenate([np.linspace(0.0, 2.0 * math.pi, angles, endpoint=False), [w[0] for w in worst]])
+    total = amps.size * grid.size * trials * m
     progress = None
     bar = None
     if sys.stderr.isatty() and total > 5e6:
@@ -410,37 +419,58 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
         bar.start()
         progress = lambda done, tot: bar.update(task, completed=done / tot)  # noqa: E731
     try:
-        res = simulate_readout(amps, grid, noise_v=n, correlation=spec.correlation,
-                               channel_noise_ratio=spec.channel_noise_ratio, adc_bits=adc_bits,
-                               full_scale_v=fs, enob_loss=loss, samples_per_estimate=m, trials=trials, seed=seed,
-                               progress=progress)
+        res = simulate_readout(amps, grid, trials=trials, seed=seed, progress=progress, **chain)
     finally:
         if bar is not None:
             bar.stop()
-    worst_p, rms_p = predicted_readout(amps, n, q, spec.channel_noise_ratio, spec.correlation)
+    exact = angle_error_quantised(amps[:, None], grid[None, :], **chain)
+    pred = exact.rms_rad
+    # agreement angle by angle: the simulated RMS against the prediction in standard errors
+    # of the simulation, at the angles where its trials show a spread (where every trial
+    # gave the same estimate, code flips are rarer than 1/trials and the simulation has
+    # no standard error to judge by)
+    seen = res.rms_se_rad > 1e-6 * res.rms_rad
+    z_all = np.where(seen, (res.rms_rad - pred) / np.where(seen, res.rms_se_rad, 1.0), 0.0)
     step = 2 * fs / 2 ** (adc_bits - loss)
     dithered = n * math.sqrt(m) >= 0.5 * step
+    k = spec.target.level.k
     rows = []
     for i, a in enumerate(amps):
+        j = angles + i                                   # this amplitude's worst angle
+        uni = slice(0, angles)
+        z = z_all[i]
         rows.append({
             "amplitude_v": float(a / g),
             "amplitude_adc_v": float(a),
-            "worst_rms_rad": float(res.rms_rad[i].max()),
-            "predicted_worst_rad": float(worst_p[i]),
-            "rms_over_angles_rad": float(res.rms_over_angles_rad[i]),
-            "predicted_rms_over_angles_rad": float(rms_p[i]),
-            "mean_spread_over_angles_rad": float(res.mean_rad[i].std()),
-            "std_over_trials_rad": float(np.sqrt(np.mean(res.std_rad[i] ** 2))),
+            "worst_angle_rad": float(grid[j]),
+            "worst_rms_rad": float(res.rms_rad[i, j]),
+            "worst_rms_se_rad": float(res.rms_se_rad[i, j]),
+            "predicted_worst_rad": float(pred[i, j]),
+            "bound_rad": float(worst[i][2]),
+            "rms_over_angles_rad": float(np.sqrt(np.mean(res.rms_rad[i, uni] ** 2))),
+            "predicted_rms_over_angles_rad": float(np.sqrt(np.mean(pred[i, uni] ** 2))),
+            "max_abs_z": float(np.max(np.abs(z))),
+            "angles_compared": int(np.count_nonzero(seen[i])),
+            "mean_spread_over_angles_rad": float(res.mean_rad[i, uni].std()),
+            "std_over_trials_rad": float(np.sqrt(np.mean(res.std_rad[i, uni] ** 2))),
         })
+    top = max(rows, key=lambda row: row["worst_rms_rad"])
+    achieved, se = k * top["worst_rms_rad"], k * top["worst_rms_se_rad"]
+    target = spec.target_electrical_rad
+    if achieved + 2 * se <= target:
+        verdict = "meets"
+    elif achieved - 2 * se > target:
+        verdict = "misses"
+    else:
+        verdict = "inconclusive"
     warnings = []
-    if not dithered:
-        warnings.append(f"the analog noise per sample ({n * math.sqrt(m) / step:.2g} LSB) does not dither the "
-                        f"quantiser: the error is a deterministic function of the angle and LSB/sqrt(12) does not hold")
     if res.clipped_fraction > 0:
         warnings.append(f"{100 * res.clipped_fraction:.3g} % of the samples clipped at full scale")
     data = {"source": source, "adc_bits": int(adc_bits), "noise_floor_db": nf, "noise_v": n,
-            "lsb_v": step, "quantisation_noise_v": q, "dithered": bool(dithered),
-            "angles": angles, "trials": trials, "seed": seed,
+            "lsb_v": step, "quantisation_noise_v": q, "noise_per_sample_lsb": n * math.sqrt(m) / step,
+            "dithered": bool(dithered), "angles": angles, "trials": trials, "seed": seed,
+            "target_angle_error_rad": target, "target_level": spec.target.level.text,
+            "achieved_angle_error_rad": achieved, "achieved_se_rad": se, "verdict": verdict,
             "clipped_fraction": float(res.clipped_fraction), "amplitudes": rows, "warnings": warnings}
     if fmt != "table":
         from .report import dumps

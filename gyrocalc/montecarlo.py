@@ -568,8 +568,13 @@ class SimulationResult:
     mean_rad, std_rad, rms_rad : numpy.ndarray
         ``(n_amp, n_ang)`` mean, standard deviation (``ddof=1``) and rms of
         the wrapped angle error over the trials [rad].
+    rms_se_rad : numpy.ndarray
+        ``(n_amp, n_ang)`` standard error of ``rms_rad`` (from the spread of the
+        squared errors) [rad].
     worst_rms_rad : float
-        Maximum of ``rms_rad`` over the grid [rad].
+        Maximum of ``rms_rad`` over the grid [rad]. A maximum over noisy estimates is
+        biased upward; to estimate the worst angle's RMS, pick the angle by other
+        means (the exact prediction) and read ``rms_rad`` there.
     rms_over_angles_rad : numpy.ndarray
         ``(n_amp,)`` ``sqrt(mean over angles of rms_rad**2)`` [rad].
     clipped_fraction : float
@@ -584,6 +589,7 @@ class SimulationResult:
     mean_rad: np.ndarray
     std_rad: np.ndarray
     rms_rad: np.ndarray
+    rms_se_rad: np.ndarray
     worst_rms_rad: float
     rms_over_angles_rad: np.ndarray
     clipped_fraction: float
@@ -756,6 +762,8 @@ def simulate_readout(
     acc_n = np.zeros(npts)
     acc_mean = np.zeros(npts)
     acc_m2 = np.zeros(npts)
+    acc_e2 = np.zeros(npts)          # sums of e^2 and e^4 for the RMS and its standard error
+    acc_e4 = np.zeros(npts)
     clipped = 0
     done = 0
     for p0 in range(0, npts, gb):
@@ -790,6 +798,9 @@ def simulate_readout(
             e = np.arctan2(est[0], est[1])
             e -= alpha[rows][:, None]
             e = wrap_angle(e)
+            e2 = e * e
+            acc_e2[rows] += e2.sum(axis=1)
+            acc_e4[rows] += np.einsum("ij,ij->i", e2, e2)
             mean = e.mean(axis=1)
             d = e - mean[:, None]
             m2 = np.einsum("ij,ij->i", d, d)
@@ -805,7 +816,12 @@ def simulate_readout(
                 progress(done, total)
 
     std = np.sqrt(acc_m2 / (acc_n - 1.0))
-    rms = np.sqrt(acc_mean * acc_mean + acc_m2 / acc_n)
+    ms = acc_e2 / acc_n
+    rms = np.sqrt(ms)
+    # the standard error of a mean of e^2, carried to its square root
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms_se = np.where(rms > 0, np.sqrt(np.maximum(acc_e4 / acc_n - ms * ms, 0.0) / (acc_n - 1.0)) / (2.0 * rms),
+                          0.0)
     shape = (n_amp, n_ang)
     rms2 = rms.reshape(shape)
     return SimulationResult(
@@ -814,6 +830,7 @@ def simulate_readout(
         mean_rad=_readonly(acc_mean.reshape(shape)),
         std_rad=_readonly(std.reshape(shape)),
         rms_rad=_readonly(rms2),
+        rms_se_rad=_readonly(rms_se.reshape(shape)),
         worst_rms_rad=float(rms2.max()),
         rms_over_angles_rad=_readonly(np.sqrt(np.mean(rms2 * rms2, axis=1))),
         clipped_fraction=clipped / (2.0 * npts * trials * m_s),

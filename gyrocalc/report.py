@@ -182,15 +182,22 @@ def solution_table(sol, console) -> None:
     t.add_column("margin\ndB", justify="right")
     t.add_column(f"achieved\n{unit}" + (" el." if rotation else ""), justify="right")
     fixes = []
+    decided = []
+    dithers = []
     for c in sol.cases:
         nf = f"{c.noise_floor_db:g}"
         if c.feasible:
-            cells = [nf, f"[bold green]{c.adc_bits}[/]" + ("" if c.dithered else "[yellow]![/]"),
+            real = c.adc_bits_classical is not None and c.adc_bits > c.adc_bits_classical
+            cells = [nf, f"[bold green]{c.adc_bits}[/]" + ("[yellow]*[/]" if real else " "),
                      _n(c.ideal_snr_db, ".1f"), format_quantity(c.sensitivity_v, "V")]
             if has_density:
                 cells.append(format_quantity(c.sensitivity_v_per_sqrt_hz, "V/√Hz"))
             cells += [_n(c.noise_floor_required_db, ".1f"), _n(c.margin_db, "+.1f"),
                       _n(c.achieved_angle_error_rad, ".4g", per)]
+            if real:
+                decided.append((nf, c))
+            if c.adc_bits_with_dither is not None:
+                dithers.append((nf, c))
         else:
             fix = f"{nf} {ref}: needs a floor below {_n(c.noise_floor_required_db, '.1f')} {ref}"
             if c.amplitude_min_required_v is not None:
@@ -202,12 +209,27 @@ def solution_table(sol, console) -> None:
             cells += [_n(c.noise_floor_required_db, ".1f"), f"[red]{_n(c.margin_db, '+.1f')}[/]", ""]
         t.add_row(*cells)
     console.print(t)
+    console.print("[dim]achieved: the worst case over every angle and A_min..A_max through the real "
+                  "quantiser[/]")
+    if decided:
+        console.print("[yellow]*[/] the real quantiser decided: the analog noise does not dither it, its "
+                      "error does not average out, and LSB/sqrt(12) would ask for fewer bits ("
+                      + ", ".join(f"{c.adc_bits_classical} at {nf}" for nf, c in decided) + f" {ref})")
+    for c in sol.cases:
+        if not (c.feasible and c.noise_floor_lowest_db is not None):
+            continue
+        nf = f"{c.noise_floor_db:g}"
+        console.print(f"  {nf} {ref}: the {c.adc_bits} bits need the front end's noise as dither: they miss "
+                      f"the target below {c.noise_floor_lowest_db:.1f} {ref}")
+    for nf, c in dithers:
+        console.print(
+            f"  {nf} {ref}: {c.adc_bits_with_dither} bits meet the target with dither added before the ADC: "
+            f"{format_quantity(c.dither_v, 'V')} rms = {c.dither_lsb:.2f} LSB per sample, independent "
+            f"per channel (achieved {_n(c.achieved_with_dither_rad, '.4g', per)} {unit})")
     if fixes:
         console.print("[red]✗[/] infeasible: no ADC resolution meets the target")
         for f in fixes:
             console.print(f"  {f}")
-    if any(c.feasible and not c.dithered for c in sol.cases):
-        console.print("[yellow]![/] the analog noise does not dither the quantiser (see warnings)")
 
 
 _METHOD_LABEL = {
@@ -251,7 +273,7 @@ def error_table(data: dict, methods, console) -> None:
 
 
 def simulate_table(data: dict, console) -> None:
-    """Render ``gyrocalc simulate`` results: simulated against predicted, per amplitude."""
+    """Render ``gyrocalc simulate`` results: simulated against the exact prediction, per amplitude."""
     from rich.table import Table
 
     rows = data["amplitudes"]
@@ -259,23 +281,33 @@ def simulate_table(data: dict, console) -> None:
     console.print(
         f"[dim]{data['source']}[/]\n"
         f"{data['adc_bits']}-bit ADC, LSB {format_quantity(data['lsb_v'], 'V')}; noise floor "
-        f"{data['noise_floor_db']:g} dB = {format_quantity(data['noise_v'], 'V')} rms; "
-        f"{data['angles']} angles x {data['trials']} trials, seed {data['seed']}"
-        + ("" if data["dithered"] else "  [yellow](not dithered)[/]"))
+        f"{data['noise_floor_db']:g} dB = {format_quantity(data['noise_v'], 'V')} rms "
+        f"({data['noise_per_sample_lsb']:.2g} LSB per sample"
+        + ("" if data["dithered"] else ", not dithering the quantiser") + "); "
+        f"{data['angles']} angles + the worst x {data['trials']} trials, seed {data['seed']}")
     t = Table(box=None, header_style="bold", pad_edge=False, padding=(0, 1))
     t.add_column("amplitude\ninput", justify="right")
-    t.add_column(f"worst rms\nsimulated {unit}", justify="right")
-    t.add_column(f"worst\npredicted {unit}", justify="right")
+    t.add_column("worst\nangle deg", justify="right")
+    t.add_column(f"rms there\nsimulated {unit}", justify="right")
+    t.add_column(f"rms there\npredicted {unit}", justify="right")
     t.add_column(f"rms over angles\nsimulated {unit}", justify="right")
     t.add_column(f"rms over angles\npredicted {unit}", justify="right")
-    t.add_column("sim/pred", justify="right")
+    t.add_column("angle by angle\nmax |z|", justify="right")
     for r in rows:
-        ratio = r["rms_over_angles_rad"] / r["predicted_rms_over_angles_rad"]
-        t.add_row(format_quantity(r["amplitude_v"], "V"), f"{r['worst_rms_rad'] / per:.4g}",
+        z = r["max_abs_z"]
+        t.add_row(format_quantity(r["amplitude_v"], "V"), f"{math.degrees(r['worst_angle_rad']):.3f}",
+                  f"{r['worst_rms_rad'] / per:.4g} ± {r['worst_rms_se_rad'] / per:.2g}",
                   f"{r['predicted_worst_rad'] / per:.4g}", f"{r['rms_over_angles_rad'] / per:.4g}",
                   f"{r['predicted_rms_over_angles_rad'] / per:.4g}",
-                  ("[green]" if abs(ratio - 1) < 0.05 else "[yellow]") + f"{ratio:.3f}[/]")
+                  ("[green]" if z < 4.5 else "[yellow]") + f"{z:.2f}[/]")
     console.print(t)
+    colour = {"meets": "green", "misses": "red", "inconclusive": "yellow"}[data["verdict"]]
+    tu, tp = _angle_unit(data["target_angle_error_rad"])
+    console.print(
+        f"[{colour}]{data['verdict']}[/] the target {data['target_angle_error_rad'] / tp:.4g} {tu} "
+        f"({data['target_level']}, electrical): simulated worst case "
+        f"{data['achieved_angle_error_rad'] / tp:.4g} ± {data['achieved_se_rad'] / tp:.2g} {tu}"
+        + (" (within 2 standard errors: run more --trials)" if data["verdict"] == "inconclusive" else ""))
     if data["clipped_fraction"] > 0:
         console.print(f"[red]clipping[/] in {100 * data['clipped_fraction']:.3g} % of samples")
 

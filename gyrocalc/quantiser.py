@@ -1,0 +1,846 @@
+"""Exact statistics of a real ADC quantiser driven by a signal plus Gaussian noise.
+
+The classical budget gives each envelope estimate a quantisation noise LSB/sqrt(12),
+independent of the signal and between channels. That holds only where the analog
+noise dithers the quantiser (per-sample noise above about half an LSB). Below that the
+quantisation error is a deterministic function of the input that averaging does not
+remove, and the angle error becomes a periodic function of the angle whose worst case
+is well above the classical prediction (Widrow, Kollar & Liu, IEEE Trans. Instrum.
+Meas. 45 (1996) 353; Widrow & Kollar, *Quantization Noise*, 2008). This module
+computes the exact conditional statistics instead, in every regime.
+
+The quantiser
+-------------
+A bipolar mid-tread N-bit ADC spanning -FS..+FS with step ``LSB = 2 FS / 2^N_eff``
+(``N_eff = N - enob_loss``) outputs ``Q(y) = LSB * clip(rint(y / LSB), cmin, cmax)``
+with ``cmin = -floor(2^N_eff / 2)`` and ``cmax = ceil(2^N_eff / 2) - 1``: zero is a
+level, the codes saturate at the ends (the largest output is FS - LSB). The decision
+thresholds lie half-way between the levels, at ``(j - 1/2) LSB`` for
+``j = cmin + 1 .. cmax``. This is the quantiser of :func:`gyrocalc.montecarlo.simulate_readout`.
+
+In LSB units (``u = x / LSB``, ``s = sigma / LSB``) the input ``y = u + s z``,
+``z ~ N(0, 1)``, gives the code ``j`` with probability (the level sum)
+
+    P(j) = Phi((u - j + 1/2) / s) - Phi((u - j - 1/2) / s),
+
+the two ends taking the whole tails (clipping). The conditional mean and variance of
+``Q`` follow as finite sums over the codes within 8.5 s of u (the rest carries less
+than 1e-17 of the probability). Two channels whose noise is correlated (rho) have
+correlated codes; writing each code as a sum of threshold indicators, their
+covariance is a double sum over thresholds of
+
+    P(z1 >= h, z2 >= k) - P(z1 >= h) P(z2 >= k) = sum_n rho^(n+1)/(n+1) psi_n(h) psi_n(k),
+
+Mehler's expansion of the bivariate normal density integrated over the correlation
+(the tetrachoric series), with ``psi_n = phi He_n / sqrt(n!)`` the normalised Hermite
+functions. The series is separable, so the covariance of every pair of inputs on a grid
+is one matrix product.
+
+Where the noise dithers (s >= 1.5 and the noise covariance's smaller eigenvalue at
+least 1.1 LSB^2) the Fourier form of the same statistics (the k-th harmonic of the
+conditional mean error is damped by exp(-2 pi^2 k^2 s^2)) shows that the classical
+results, mean u, variance s^2 + 1/12, covariance rho s1 s2, hold to better than 1e-18:
+they are used there, unless the signal and noise reach the clipping levels.
+
+Envelope estimates and any sample phases
+----------------------------------------
+An envelope estimate is a weighted sum of M samples, ``U_hat = sum_k w_k Q(U c_k + n_k)``
+with the signal's value ``c_k`` at the sampling instant (the carrier phase) and the
+demodulation weight ``w_k``; the per-sample noise is independent between samples.
+Its conditional mean and variance are ``sum_k w_k mu(U c_k)`` and
+``sum_k w_k^2 v(U c_k)``, and the covariance of the two channels' estimates is the sum
+of the per-sample covariances. The idealised crest sampling of the simulator has
+``c_k = +1, -1, +1, ...`` and ``w_k = c_k / M``; because the quantiser is odd
+(away from clipping), its estimate has the mean mu(U) and the variance v(U)/M: the
+quantiser's bias does not average down with M.
+
+The worst case over the angle
+-----------------------------
+For an envelope amplitude A spanning many LSB, the fractional positions of U1 = A sin
+alpha and U2 = A cos alpha between the levels wander over the whole unit square (the
+torus) as alpha moves, thousands of times per turn, while the weights cos alpha,
+sin alpha of the angle error change slowly. To first order in LSB/A the angle error is
+``(cos alpha e1 - sin alpha e2) / A`` with the channels' estimate errors e1, e2, whose
+mean-square matrix K (bias products plus covariance) depends on the fractional
+positions only. Its largest value over every angle and every position on the torus is
+``lambda_max(K)`` maximised over the torus, and so
+
+    RMS error at any angle, at any amplitude A  <=  sqrt(max_torus lambda_max(K)) LSB / A.
+
+This bound holds at every amplitude, so over [A_min, A_max] it is largest at A_min; it
+costs the same whatever A/LSB is, and for A >> LSB some angle comes close to it (the
+tests measure how close). :func:`torus_worst` finds the maximum on a grid graded at the
+noise's scale near the thresholds, refined around the best points.
+
+Everything here is numpy only (no scipy), vectorised, and pure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "ndtr",
+    "quantiser_levels",
+    "sample_moments",
+    "sample_covariance",
+    "crest_phases",
+    "estimate_moments",
+    "QuantisedError",
+    "angle_error_quantised",
+    "TorusWorst",
+    "torus_worst",
+    "classical_w",
+    "is_classical",
+    "CLASSICAL_SIGMA_LSB",
+]
+
+#: per-sample noise [LSB] from which the classical moments hold to better than 1e-18
+#: (the first harmonic is damped by exp(-2 pi^2 1.5^2) = 5e-20)
+CLASSICAL_SIGMA_LSB = 1.5
+#: smallest eigenvalue of the per-sample noise covariance [LSB^2] from which the two
+#: channels' quantisation errors are uncorrelated to better than 1e-18
+#: (exp(-4 pi^2 1.1) = 1.3e-19)
+_CLASSICAL_CROSS_LSB2 = 1.1
+#: codes within this many noise standard deviations of the input are summed
+_WINDOW_SIGMAS = 8.5
+#: refuse windows wider than this many codes each side (noise of ~470 LSB at clipping)
+_MAX_WINDOW = 4000
+#: the torus search grid per channel: uniform positions, and positions graded at the
+#: noise's scale around the threshold
+_GRID_UNIFORM = 32
+_GRID_GRADED = 25
+#: the tetrachoric series is summed until rho^(n+1)/(n+1) < this
+_SERIES_TOL = 1e-17
+
+# ---------------------------------------------------------------------------------------
+# The normal distribution function without scipy.
+#
+# erfcx(x) = exp(x^2) erfc(x) is smooth on [0, inf); with x = k (1 + t) / (1 - t) it is
+# analytic in t on [-1, 1], so a Chebyshev interpolant converges geometrically. The
+# coefficients are computed at import from math.erfc (41 evaluations, ~0.1 ms), not
+# copied from anywhere; the tests pin the result against math.erfc to 2e-13 relative.
+_ERFCX_K = 3.5
+_ERFCX_DEG = 40
+
+
+def _erfcx_scalar(x: float) -> float:
+    if x < 26.0:
+        return math.exp(x * x) * math.erfc(x)
+    # asymptotic series, exact to double precision beyond x = 26
+    y = 1.0 / (x * x)
+    return (1.0 - 0.5 * y * (1.0 - 1.5 * y * (1.0 - 2.5 * y * (1.0 - 3.5 * y)))) / (x * math.sqrt(math.pi))
+
+
+def _erfcx_coefficients() -> np.ndarray:
+    n = _ERFCX_DEG + 1
+    t = np.cos(np.pi * (np.arange(n) + 0.5) / n)            # Chebyshev points of the first kind
+    x = _ERFCX_K * (1.0 + t) / (1.0 - t)
+    f = np.array([_erfcx_scalar(float(v)) for v in x])
+    return np.polynomial.chebyshev.chebfit(t, f, _ERFCX_DEG)
+
+
+_ERFCX_C = _erfcx_coefficients()
+
+
+def _erfcx_nonneg(x: np.ndarray) -> np.ndarray:
+    """exp(x^2) erfc(x) for x >= 0 (also +inf -> 0)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(np.isinf(x), 1.0, (x - _ERFCX_K) / (x + _ERFCX_K))
+    return np.polynomial.chebyshev.chebval(t, _ERFCX_C)
+
+
+#: below this many values math.erfc element by element is faster than the vectorised
+#: Chebyshev form (one call instead of ~120 small array operations)
+_SMALL = 20_000
+_ERFC = np.frompyfunc(math.erfc, 1, 1)
+
+
+def _ndtr_tail(x):
+    """Phi(-|x|), the smaller tail (0 at +-inf)."""
+    a = np.abs(np.asarray(x, dtype=float)) / math.sqrt(2.0)
+    if a.size < _SMALL:
+        return 0.5 * _ERFC(a).astype(float)
+    with np.errstate(under="ignore", over="ignore", invalid="ignore"):
+        tail = 0.5 * np.exp(-a * a) * _erfcx_nonneg(a)
+    return np.where(np.isinf(a), 0.0, tail)
+
+
+def ndtr(x):
+    """Standard normal distribution function Phi(x), numpy only. [-]
+
+    Relative accuracy about 2e-13 over the whole real line (tails included down to
+    the smallest double); ``ndtr(-inf) = 0``, ``ndtr(inf) = 1``.
+    """
+    x = np.asarray(x, dtype=float)
+    tail = _ndtr_tail(x)
+    return np.where(x < 0, tail, 1.0 - tail)
+
+
+def _phi(x):
+    return np.exp(-0.5 * x * x) / math.sqrt(2.0 * math.pi)
+
+
+# ---------------------------------------------------------------------------------------
+# One sample through the quantiser
+
+
+def quantiser_levels(bits, enob_loss=0.0):
+    """Lowest and highest code of the bipolar mid-tread quantiser of N - enob_loss bits.
+
+    Returns
+    -------
+    cmin, cmax : float
+        ``-floor(2^N_eff / 2)`` and ``ceil(2^N_eff / 2) - 1`` (the simulator's). [code]
+    """
+    levels = 2.0 ** (np.asarray(bits, dtype=float) - enob_loss)
+    return -np.floor(levels / 2.0), np.ceil(levels / 2.0) - 1.0
+
+
+def _window(s, clipped_reach=False):
+    smax = float(np.max(s)) if np.size(s) else 0.0
+    half = int(math.ceil(_WINDOW_SIGMAS * smax)) + 1
+    if half > _MAX_WINDOW:
+        raise ValueError(f"per-sample noise of {smax:.4g} LSB reaching the clipping levels: more than the "
+                         f"exact quantiser model sums ({_MAX_WINDOW} codes each side)")
+    return half
+
+
+def _level_sums(u, s, cmin, cmax):
+    """Mean and variance [code, code^2] of clip(rint(u + s z)) by the level sum.
+
+    ``u``, ``s``, ``cmin``, ``cmax`` broadcast; s > 0 where used (s = 0 handled by the
+    caller). Codes within the window around j0 = clip(rint(u)) are summed, centred on
+    j0 so the variance keeps its digits at large u.
+    """
+    u, s, cmin, cmax = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u, s, cmin, cmax)))
+    half = _window(s)
+    j0 = np.clip(np.rint(u), cmin, cmax)
+    d = np.arange(-half, half + 2, dtype=float)               # thresholds below codes j0-half .. j0+half+1
+    j = j0[..., None] + d                                     # the code whose lower threshold is j - 1/2
+    off = (u - j0)[..., None] - d + 0.5                       # u - (j - 1/2), in LSB
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = off / s[..., None]
+    tail = _ndtr_tail(h)                                      # Phi(-|h|)
+    p = np.where(h < 0, tail, 1.0 - tail)                     # P(y >= j - 1/2) = Phi(h)
+    q = np.where(h < 0, 1.0 - tail, tail)                     # P(y <  j - 1/2) = Phi(-h)
+    below = j <= cmin[..., None]                              # no threshold: always above
+    above = j > cmax[..., None]                               # no threshold: never above
+    p = np.where(below, 1.0, np.where(above, 0.0, p))
+    q = np.where(below, 0.0, np.where(above, 1.0, q))
+    # P(code = j) = p_j - p_{j+1} = q_{j+1} - q_j; take the pair of small numbers
+    upper = (off[..., :-1] <= 0.0)                            # threshold j - 1/2 at or above u
+    prob = np.where(upper, p[..., :-1] - p[..., 1:], q[..., 1:] - q[..., :-1])
+    dc = d[:-1]
+    mean_d = np.einsum("...i,i->...", prob, dc)
+    m2 = np.einsum("...i,i->...", prob, dc * dc)
+    return j0 + mean_d, np.maximum(m2 - mean_d * mean_d, 0.0)
+
+
+def _reaches_clipping(u, s, cmin, cmax):
+    reach = _WINDOW_SIGMAS * s + 1.0
+    return (u + reach > cmax + 0.5) | (u - reach < cmin - 0.5)
+
+
+def sample_moments(u, s, cmin=-np.inf, cmax=np.inf):
+    """Conditional mean and variance of one quantised sample, Q(u + s z) / LSB.
+
+    Parameters
+    ----------
+    u : array_like
+        Noiseless input. [LSB]
+    s : array_like
+        Standard deviation of the Gaussian noise added before the quantiser, >= 0. [LSB]
+    cmin, cmax : array_like
+        Lowest and highest output code (clipping); infinite for an ideal quantiser.
+        [code]
+
+    Returns
+    -------
+    mean : ndarray
+        E[Q] / LSB. [LSB]
+    var : ndarray
+        Var[Q] / LSB^2, the analog noise included. [LSB^2]
+
+    Notes
+    -----
+    s = 0 is the deterministic rounding (half to even, as numpy's rint). Where
+    s >= :data:`CLASSICAL_SIGMA_LSB` and the noise cannot reach the clipping levels the
+    classical mean u and variance s^2 + 1/12 are returned (exact to 1e-18).
+    """
+    u, s, cmin, cmax = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u, s, cmin, cmax)))
+    if np.any(s < 0) or not np.all(np.isfinite(s)):
+        raise ValueError("the noise standard deviation must be finite and >= 0")
+    mean = np.empty(u.shape)
+    var = np.empty(u.shape)
+    zero = s == 0
+    mean[zero] = np.clip(np.rint(u[zero]), cmin[zero], cmax[zero])
+    var[zero] = 0.0
+    classical = (s >= CLASSICAL_SIGMA_LSB) & ~_reaches_clipping(u, s, cmin, cmax)
+    mean[classical] = u[classical]
+    var[classical] = s[classical] ** 2 + 1.0 / 12.0
+    rest = ~(zero | classical)
+    if np.any(rest):
+        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest])
+    return mean, var
+
+
+def _hermite_sums(u, s, cmin, cmax, nterms):
+    """Psi_n = sum over the thresholds near u of psi_n((t - u) / s), n < nterms.
+
+    Shape ``u.shape + (nterms,)``; ``psi_n = phi He_n / sqrt(n!)`` by the stable
+    recurrence psi_{n+1} = (h psi_n - sqrt(n) psi_{n-1}) / sqrt(n + 1).
+    """
+    half = _window(s)
+    j0 = np.clip(np.rint(u), cmin, cmax)
+    d = np.arange(-half + 1, half + 1, dtype=float)           # thresholds j - 1/2, j = j0 + d
+    j = j0[..., None] + d
+    real = (j >= cmin[..., None] + 1.0) & (j <= cmax[..., None])
+    h = ((d - 0.5)[None, :] - (u - j0)[..., None]) / s[..., None]     # (t - u) / s
+    h = np.where(real, h, np.inf)
+    with np.errstate(under="ignore", invalid="ignore"):
+        prev = np.zeros_like(h)
+        cur = np.where(real, _phi(np.where(real, h, 0.0)), 0.0)
+        out = np.empty(u.shape + (nterms,))
+        hh = np.where(real, h, 0.0)
+        for n in range(nterms):
+            out[..., n] = cur.sum(axis=-1)
+            nxt = (hh * cur - math.sqrt(n) * prev) / math.sqrt(n + 1.0)
+            prev, cur = cur, nxt
+    return out
+
+
+def _series_terms(rho: float) -> int:
+    r = abs(rho)
+    if r == 0.0:
+        return 0
+    n = 1
+    while r ** (n + 1) / (n + 1) >= _SERIES_TOL:
+        n += 1
+        if n > 200_000:
+            raise ValueError(f"correlation {rho:g} is too close to +-1 for the exact quantiser model "
+                             "(its covariance series would need more than 200000 terms)")
+    return n
+
+
+def _series_weights(rho: float, nterms: int) -> np.ndarray:
+    n = np.arange(nterms, dtype=float)
+    return rho ** (n + 1.0) / (n + 1.0)
+
+
+def _cross_classical(s1, s2, rho):
+    """Where the two channels' quantisation errors are uncorrelated to 1e-18."""
+    a, b, c = s1 * s1, s2 * s2, rho * s1 * s2
+    lam_min = 0.5 * (a + b) - np.sqrt(0.25 * (a - b) ** 2 + c * c)
+    return (s1 >= CLASSICAL_SIGMA_LSB) & (s2 >= CLASSICAL_SIGMA_LSB) & (lam_min >= _CLASSICAL_CROSS_LSB2)
+
+
+def sample_covariance(u1, u2, s1, s2, rho, cmin=-np.inf, cmax=np.inf):
+    """Covariance of two quantised samples whose noises are correlated. [LSB^2]
+
+    Cov[Q(u1 + s1 z1), Q(u2 + s2 z2)] / LSB^2 with corr(z1, z2) = rho (a scalar), both
+    quantisers alike (``cmin``, ``cmax``) and otherwise independent: the analog
+    covariance rho s1 s2 where the noise dithers, and in general the tetrachoric
+    double sum over the thresholds of both channels (module notes).
+    """
+    u1, u2, s1, s2, cmin, cmax = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (u1, u2, s1, s2, cmin, cmax)))
+    rho = float(rho)
+    out = np.zeros(u1.shape)
+    if rho == 0.0:
+        return out
+    classical = _cross_classical(s1, s2, rho) & ~_reaches_clipping(u1, s1, cmin, cmax) \
+        & ~_reaches_clipping(u2, s2, cmin, cmax)
+    out[classical] = rho * s1[classical] * s2[classical]
+    rest = ~classical & (s1 > 0) & (s2 > 0)
+    if np.any(rest):
+        nterms = _series_terms(rho)
+        w = _series_weights(rho, nterms)
+        h1 = _hermite_sums(u1[rest], s1[rest], cmin[rest], cmax[rest], nterms)
+        h2 = _hermite_sums(u2[rest], s2[rest], cmin[rest], cmax[rest], nterms)
+        out[rest] = np.einsum("pn,n,pn->p", h1, w, h2)
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# Envelope estimates
+
+
+def crest_phases(samples_per_estimate: int):
+    """Signal values and weights of the idealised crest sampling over M samples.
+
+    Two samples per carrier period at its crests, demodulated with the +-1 reference:
+    ``c_k = w_k M = +1, -1, +1, ...``.
+
+    Returns
+    -------
+    c, w : ndarray
+        Signal value at each sampling instant (per unit envelope) and demodulation
+        weight, shape (M,). [-]
+    """
+    m = int(samples_per_estimate)
+    c = np.where(np.arange(m) % 2 == 0, 1.0, -1.0)
+    return c, c / m
+
+
+def estimate_moments(u1, u2, s1, s2, rho, *, cmin=-np.inf, cmax=np.inf, phases=None):
+    """Conditional mean and covariance of the two channels' envelope estimates.
+
+    ``U_hat_i = sum_k w_k Q(U_i c_k + n_ik)`` with per-sample noise of std ``s_i``,
+    correlated ``rho`` between the channels at each instant and independent between
+    instants (all in LSB).
+
+    Parameters
+    ----------
+    u1, u2 : array_like
+        Noiseless envelopes. [LSB]
+    s1, s2 : array_like
+        Per-sample noise standard deviations. [LSB]
+    rho : float
+        Per-sample noise correlation between the channels. [-]
+    cmin, cmax : array_like
+        Output code range (clipping). [code]
+    phases : (c, w) or None
+        Signal values at the sampling instants and demodulation weights
+        (:func:`crest_phases`); None is one crest sample (M = 1).
+
+    Returns
+    -------
+    mean1, mean2 : ndarray
+        E[U_hat]. [LSB]
+    var1, var2, cov : ndarray
+        Variances and covariance of the estimates. [LSB^2]
+    """
+    c, w = (np.ones(1), np.ones(1)) if phases is None else (np.asarray(phases[0], float), np.asarray(phases[1], float))
+    u1, u2, s1, s2, cmin, cmax = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (u1, u2, s1, s2, cmin, cmax)))
+    # the quantiser is odd away from clipping, so samples of equal |c_k| give equal
+    # statistics up to sign: group the instants by c_k to sum each distinct value once
+    vals, inv = np.unique(c, return_inverse=True)
+    m1 = np.zeros(u1.shape); m2 = np.zeros(u1.shape)
+    v1 = np.zeros(u1.shape); v2 = np.zeros(u1.shape); cv = np.zeros(u1.shape)
+    for i, ck in enumerate(vals):
+        wk = w[inv == i]
+        sw, sw2 = wk.sum(), (wk * wk).sum()
+        a1, b1 = sample_moments(u1 * ck, s1, cmin, cmax)
+        a2, b2 = sample_moments(u2 * ck, s2, cmin, cmax)
+        m1 += sw * a1
+        m2 += sw * a2
+        v1 += sw2 * b1
+        v2 += sw2 * b2
+        cv += sw2 * sample_covariance(u1 * ck, u2 * ck, s1, s2, rho, cmin, cmax)
+    return m1, m2, v1, v2, cv
+
+
+@dataclass(frozen=True)
+class QuantisedError:
+    """Angle error of the read-out through the real quantiser, at given angles.
+
+    Attributes
+    ----------
+    mean_rad : ndarray
+        Deterministic error, atan2 of the estimates' conditional means less the true
+        angle, wrapped. [rad]
+    std_rad : ndarray
+        Standard deviation of the error (first order in the estimate noise). [rad]
+    rms_rad : ndarray
+        sqrt(mean^2 + std^2). [rad]
+    """
+
+    mean_rad: np.ndarray
+    std_rad: np.ndarray
+    rms_rad: np.ndarray
+
+
+def angle_error_quantised(amplitude_v, alpha_rad, *, noise_v, correlation, channel_noise_ratio=1.0,
+                          adc_bits, full_scale_v, enob_loss=0.0, samples_per_estimate=1, phases=None):
+    """Angle error through the real N-bit quantiser at given amplitudes and angles.
+
+    Parameters
+    ----------
+    amplitude_v, alpha_rad : array_like
+        Envelope amplitude at the ADC input [V] and true electrical angle [rad]
+        (broadcast).
+    noise_v : float
+        Analog noise of channel 1's envelope estimate (the tool's noise floor); the
+        per-sample noise is ``noise_v sqrt(M)`` for the crest scheme. [V]
+    correlation, channel_noise_ratio : float
+        r and c = s2/s1 of the analog noise. [-]
+    adc_bits, full_scale_v, enob_loss, samples_per_estimate
+        The ADC: N [bit], FS [V] (bipolar), bits lost [bit], M [-].
+    phases : (c, w), optional
+        Sampling scheme (:func:`crest_phases` of M by default).
+
+    Returns
+    -------
+    QuantisedError
+
+    Notes
+    -----
+    The conditional means of the estimates give the deterministic error exactly
+    (atan2 of them); the random part is propagated to first order (the relative error
+    is of the order of the estimate noise over A, as for seed eq. (13)).
+    """
+    m = int(samples_per_estimate)
+    if phases is None:
+        phases = crest_phases(m)
+    lsb = 2.0 * float(full_scale_v) / 2.0 ** (adc_bits - enob_loss)
+    cmin, cmax = quantiser_levels(adc_bits, enob_loss)
+    a = np.asarray(amplitude_v, dtype=float)
+    alpha = np.asarray(alpha_rad, dtype=float)
+    sp = float(noise_v) * math.sqrt(m) / lsb
+    u1, u2 = a * np.sin(alpha) / lsb, a * np.cos(alpha) / lsb
+    mu1, mu2, v1, v2, cv = estimate_moments(u1, u2, sp, channel_noise_ratio * sp, correlation,
+                                            cmin=cmin, cmax=cmax, phases=phases)
+    from .errormodel import wrap_angle
+
+    mean = np.asarray(wrap_angle(np.arctan2(mu1, mu2) - alpha))
+    r2 = mu1 * mu1 + mu2 * mu2
+    g1, g2 = mu2 / r2, -mu1 / r2                       # d atan2(U1, U2) / dU at the means
+    var = np.maximum(g1 * g1 * v1 + g2 * g2 * v2 + 2.0 * g1 * g2 * cv, 0.0)
+    std = np.sqrt(var)
+    return QuantisedError(mean, std, np.sqrt(mean * mean + var))
+
+
+# ---------------------------------------------------------------------------------------
+# The worst case over the torus of fractional positions
+
+
+@dataclass(frozen=True)
+class TorusWorst:
+    """Result of :func:`torus_worst` (arrays over the batch of noise levels).
+
+    Attributes
+    ----------
+    w : ndarray
+        sqrt(max over the torus of lambda_max(K)): the worst-case RMS angle error is at
+        most ``w * LSB / A`` at every angle and amplitude A. [LSB]
+    phi1, phi2 : ndarray
+        Fractional positions (in [-1/2, 1/2)) of U1, U2 where the maximum lies. [LSB]
+    alpha_rad : ndarray
+        The angle in [0, pi) whose error direction attains lambda_max there. [rad]
+    bias_w : ndarray
+        The deterministic part's share: sqrt of (w_a . b)^2 at the maximum. [LSB]
+    """
+
+    w: np.ndarray
+    phi1: np.ndarray
+    phi2: np.ndarray
+    alpha_rad: np.ndarray
+    bias_w: np.ndarray
+
+
+def _channel_on_grid(phi, s, m, nterms, need):
+    """b, v/M and the Hermite sums of one channel at positions phi (batch, G). [LSB]
+
+    The Hermite sums (for the cross-covariance) only for the batch rows in ``need``.
+    """
+    mean, var = sample_moments(phi, s[:, None])
+    b = mean - phi
+    hs = None
+    if nterms and np.any(need):
+        hs = np.zeros(phi.shape + (nterms,))
+        rows = phi[need]
+        big = np.full(rows.size, np.inf)
+        hs[need] = _hermite_sums(rows.ravel(), np.broadcast_to(s[need][:, None], rows.shape).ravel(), -big, big,
+                                 nterms).reshape(rows.shape + (nterms,))
+    return b, var / m[:, None], hs
+
+
+def _lambda_max(b1, v1, h1, b2, v2, h2, wts, m, s1, s2, rho):
+    """lambda_max(K) on the tensor grid (batch, G1, G2), and K's parts there."""
+    k11 = (b1 * b1 + v1)[:, :, None]
+    k22 = (b2 * b2 + v2)[:, None, :]
+    k12 = b1[:, :, None] * b2[:, None, :]
+    if h1 is not None:
+        k12 = k12 + np.einsum("bin,bn,bjn->bij", h1, wts, h2) / m[:, None, None]
+    # where the noise dithers both channels the covariance is rho s1 s2 exactly
+    cls = _cross_classical(s1, s2, rho) & (rho != 0)
+    if np.any(cls):
+        k12 = k12 + np.where(cls, rho * s1 * s2 / m, 0.0)[:, None, None]
+    half_tr = 0.5 * (k11 + k22)
+    lam = half_tr + np.sqrt(0.25 * (k11 - k22) ** 2 + k12 * k12)
+    return lam, k11, k22, k12
+
+
+def classical_w(s1, s2, rho, m):
+    """The classical coefficient: sqrt(lambda_max(S + I/12) / M) with S the per-sample noise. [LSB]"""
+    a, b, c = s1 * s1, s2 * s2, rho * s1 * s2
+    return np.sqrt((1.0 / 12.0 + 0.5 * (a + b) + np.sqrt(0.25 * (a - b) ** 2 + c * c)) / m)
+
+
+def is_classical(s1, s2, rho):
+    """Where the classical moments hold to 1e-18 for an unclipped quantiser."""
+    s1, s2 = np.asarray(s1, dtype=float), np.asarray(s2, dtype=float)
+    rho = np.asarray(rho, dtype=float)
+    cross = (rho == 0) | _cross_classical(s1, s2, rho)
+    return (s1 >= CLASSICAL_SIGMA_LSB) & (s2 >= CLASSICAL_SIGMA_LSB) & cross
+
+
+def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1) -> TorusWorst:
+    """Largest RMS angle-error coefficient over every angle and fractional position.
+
+    Parameters
+    ----------
+    s1 : array_like
+        Per-sample analog noise of channel 1 (1-D batch, or scalar). [LSB]
+    s2 : array_like, optional
+        Per-sample analog noise of channel 2; default ``s1``. [LSB]
+    correlation : array_like
+        Per-sample noise correlation r between the channels. [-]
+    samples_per_estimate : array_like
+        M of the crest scheme (the bias stays, the variance is divided by M). [-]
+
+    Returns
+    -------
+    TorusWorst
+        ``w`` such that the worst-case RMS angle error is at most ``w LSB / A`` (to
+        first order in LSB/A) at every angle and amplitude, for an unclipped quantiser.
+
+    Notes
+    -----
+    The search: a grid of 40 uniform positions plus 29 graded at the noise's scale
+    around the threshold (where the bias and the code-flip variance change fastest)
+    in each channel, the tensor product evaluated at once, then four rounds of a 9 x 9
+    grid refined around the three best points, each round 4 times finer. The tests
+    compare it with brute-force grids of 1200 x 1200 and more.
+    """
+    s1 = np.atleast_1d(np.asarray(s1, dtype=float))
+    s2 = s1 if s2 is None else np.asarray(s2, dtype=float)
+    s1, s2, rho, m = (np.ascontiguousarray(a, dtype=float) for a in
+                      np.broadcast_arrays(s1, s2, np.asarray(correlation, dtype=float),
+                                          np.asarray(samples_per_estimate, dtype=float)))
+    if s1.ndim != 1:
+        s1, s2, rho, m = (a.ravel() for a in (s1, s2, rho, m))
+    rmax = float(np.max(np.abs(rho))) if rho.size else 0.0
+    nterms = _series_terms(rmax) if rmax > 0 else 0
+    if nterms:
+        n = np.arange(nterms, dtype=float)
+        with np.errstate(under="ignore"):
+            wts = rho[:, None] ** (n + 1.0) / (n + 1.0)
+    else:
+        wts = None
+    need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
+
+    def grid(sc):
+        base = np.linspace(-0.5, 0.5, _GRID_UNIFORM, endpoint=False)
+        t = np.linspace(-7.0, 7.0, _GRID_GRADED)
+        graded = 0.5 - np.minimum(sc, 0.5)[:, None] * t[None, :]
+        graded = (graded + 0.5) % 1.0 - 0.5
+        return np.concatenate([np.broadcast_to(base, (sc.size, base.size)), graded], axis=1)
+
+    def evaluate(p1, p2, idx):
+        b1, v1, h1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx])
+        b2, v2, h2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx])
+        lam, k11, k22, k12 = _lambda_max(b1, v1, h1, b2, v2, h2, None if wts is None else wts[idx],
+                                         m[idx], s1[idx], s2[idx], rho[idx])
+        return lam, (b1, b2, k11, k22, k12)
+
+    nb = s1.size
+    every = np.arange(nb)
+    p1, p2 = grid(s1), grid(s2)
+    lam, _ = evaluate(p1, p2, every)
+    g2 = lam.shape[2]
+    flat = lam.reshape(nb, -1)
+    ncand = 3
+    top = np.argsort(flat, axis=1)[:, -ncand:]                       # the three best points
+    c1 = np.take_along_axis(p1, top // g2, axis=1).ravel()
+    c2 = np.take_along_axis(p2, top % g2, axis=1).ravel()
+    # local spacing: the graded grid's step near the threshold, else the uniform step
+    step1 = np.repeat(np.minimum(1.0 / _GRID_UNIFORM, 0.5 * np.minimum(s1, 0.5)), ncand)
+    step2 = np.repeat(np.minimum(1.0 / _GRID_UNIFORM, 0.5 * np.minimum(s2, 0.5)), ncand)
+    idx = np.repeat(every, ncand)
+    cand_lam = np.take_along_axis(flat, top, axis=1).ravel()
+    off = np.linspace(-1.0, 1.0, 9)
+    rows = np.arange(nb * ncand)
+    for _ in range(4):
+        q1 = (c1[:, None] + step1[:, None] * off + 0.5) % 1.0 - 0.5
+        q2 = (c2[:, None] + step2[:, None] * off + 0.5) % 1.0 - 0.5
+        lam_l, _ = evaluate(q1, q2, idx)
+        fl = lam_l.reshape(nb * ncand, -1)
+        i = fl.argmax(axis=1)
+        better = fl[rows, i] > cand_lam
+        c1 = np.where(better, q1[rows, i // 9], c1)
+        c2 = np.where(better, q2[rows, i % 9], c2)
+        cand_lam = np.maximum(cand_lam, fl[rows, i])
+        step1 = step1 / 4.0
+        step2 = step2 / 4.0
+    pick = cand_lam.reshape(nb, ncand).argmax(axis=1) + ncand * every
+    best1, best2 = c1[pick], c2[pick]
+    # the direction of the worst angle at the maximum: the eigenvector of K
+    lam, (b1, b2, k11, k22, k12) = evaluate(best1[:, None], best2[:, None], every)
+    lam, k11, k22, k12 = lam[:, 0, 0], k11[:, 0, 0], k22[:, 0, 0], k12[:, 0, 0]
+    b1, b2 = b1[:, 0], b2[:, 0]
+    # eigenvector (x, y) of [[k11, k12], [k12, k22]] for lam; the error is (cos a e1 - sin a e2)
+    x = np.where(np.abs(k12) > 0, k12, np.where(k11 >= k22, 1.0, 0.0))
+    y = np.where(np.abs(k12) > 0, lam - k11, np.where(k11 >= k22, 0.0, 1.0))
+    alpha = np.arctan2(-y, x) % np.pi
+    bias = np.abs(np.cos(alpha) * b1 - np.sin(alpha) * b2)
+    return TorusWorst(np.sqrt(lam), best1, best2, alpha, bias)
+
+
+# ---------------------------------------------------------------------------------------
+# The worst case of a read-out over [A_min, A_max] and every angle
+
+
+def _clipping_arc(s1, s2, m, u_max, cmin, cmax):
+    """RMS-error coefficient bound [LSB] where one channel's samples reach the clipping.
+
+    Near the angle where one envelope is at its peak (alpha ~ 90 deg for U1) the angle
+    error weighs that channel by |cos alpha| <= sin(delta), delta the half-width of the
+    arc over which its samples can reach the clipping levels; the other channel is
+    bounded by the torus coefficient (applied by the caller). Returns ``sin(delta) R``,
+    R the largest RMS error of the clipped channel's crest estimate over that arc:
+    evaluated exactly on 600 inputs from the start of the arc to the peak where the
+    noise is below :data:`CLASSICAL_SIGMA_LSB`, and bounded above that by
+    sqrt(s^2 + 1/12) + max(0, u_max - cmax) (clipping moves a code towards the signal
+    unless the signal itself is beyond the last level, and the unclipped mean-square
+    error is classical there).
+    """
+    out = np.zeros(np.shape(u_max))
+    t = np.linspace(0.0, 1.0, 600)
+    ph = crest_phases(int(m))
+    for ch_s in (s1, s2):
+        reach = _WINDOW_SIGMAS * ch_s + 1.0
+        u_lo = np.minimum(cmax + 0.5 - reach, u_max)
+        r = np.sqrt(ch_s * ch_s + 1.0 / 12.0) + np.maximum(u_max - cmax, 0.0)
+        small = ch_s < CLASSICAL_SIGMA_LSB
+        if np.any(small):
+            u = u_lo[small, None] + (u_max - u_lo)[small, None] * t
+            mu, _, var, _, _ = estimate_moments(u, u, ch_s[small, None], ch_s[small, None], 0.0,
+                                                cmin=cmin[small, None], cmax=cmax[small, None], phases=ph)
+            r[small] = np.sqrt(np.max((mu - u) ** 2 + var, axis=-1))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sin_delta = np.sqrt(np.maximum(1.0 - (np.maximum(u_lo, 0.0) / u_max) ** 2, 0.0))
+        out = np.maximum(out, sin_delta * r)
+    return out
+
+
+def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
+                   full_scale_v, enob_loss=0.0, samples_per_estimate=1, dither_v=0.0):
+    """Worst-case RMS angle error of the crest read-out over [A_min, A_max] and every angle.
+
+    Parameters
+    ----------
+    amplitude_min_v, amplitude_max_v : array_like
+        Envelope amplitude range at the ADC input. [V]
+    noise_v : array_like
+        Analog noise of channel 1's envelope estimate (channel 2: c times it). [V]
+    correlation, channel_noise_ratio : array_like
+        r and c of the analog noise. [-]
+    adc_bits, full_scale_v, enob_loss, samples_per_estimate : array_like
+        N [bit], FS [V], bits lost [bit], M [-].
+    dither_v : array_like
+        Extra Gaussian dither per sample, independent between the channels. [V rms]
+
+    Returns
+    -------
+    ndarray
+        The bound ``w LSB / A_min`` of :func:`torus_worst` (1 sigma RMS, bias
+        included), raised where the samples can reach the clipping levels by the
+        clipped arc's bound at the amplitudes that reach them. [rad]
+
+    Notes
+    -----
+    Where the per-sample noise dithers the quantiser (:func:`is_classical`) the
+    classical coefficient sqrt(lambda_max(S + I/12)/M) is exact and used directly.
+    All arguments broadcast; points sharing nothing are evaluated in one batch.
+    """
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (
+        amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits, full_scale_v,
+        enob_loss, samples_per_estimate, dither_v)))
+    shape = args[0].shape
+    a_min, a_max, n, r, c, bits, fs, loss, m, d = (a.ravel() for a in args)
+    lsb = 2.0 * fs / np.exp2(bits - loss)
+    sp = n * np.sqrt(m) / lsb                             # per-sample analog noise, channel 1 [LSB]
+    dd = d / lsb
+    s1 = np.sqrt(sp * sp + dd * dd)
+    s2 = np.sqrt((c * sp) ** 2 + dd * dd)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = np.where((s1 > 0) & (s2 > 0), r * c * sp * sp / (s1 * s2), 0.0)
+    w = classical_w(s1, s2, rho, m)
+    rest = ~is_classical(s1, s2, rho)
+    if np.any(rest):
+        w[rest] = torus_worst(s1[rest], s2[rest], rho[rest], m[rest]).w
+    out = w * lsb / a_min
+    cmin, cmax = quantiser_levels(bits, loss)
+    u_max = a_max / lsb
+    reach = _WINDOW_SIGMAS * np.maximum(s1, s2) + 1.0
+    clip = u_max + reach > cmax + 0.5
+    if np.any(clip):
+        for mm in np.unique(m[clip]):
+            sel = clip & (m == mm)
+            arc = _clipping_arc(s1[sel], s2[sel], mm, u_max[sel], cmin[sel], cmax[sel])
+            # an amplitude on the arc is at least its start, u_lo
+            a_lo = np.maximum(a_min[sel], (cmax[sel] + 0.5 - reach[sel]) * lsb[sel])
+            both = u_max[sel] / np.sqrt(2.0) + reach[sel] > cmax[sel] + 0.5
+            bound = np.where(both, np.sqrt(2.0) * np.maximum(arc, w[sel]), arc + w[sel]) * lsb[sel] / a_lo
+            out[sel] = np.maximum(out[sel], bound)
+    return out.reshape(shape)
+
+
+def search_worst_angle(amplitude_v, *, noise_v, correlation, channel_noise_ratio=1.0, adc_bits, full_scale_v,
+                       enob_loss=0.0, samples_per_estimate=1, half_width_rad=None, max_points=200_000):
+    """The angle with the largest RMS error at one amplitude, by a dense scan near the bound's.
+
+    The torus bound (:func:`torus_worst`) says which fractional positions and which
+    error direction alpha* are worst; near alpha* the positions sweep the torus
+    A/LSB times per radian, so a scan of +-``half_width_rad`` (default: 0.05 rad, or the
+    arc over which the positions sweep the torus 300 times if shorter) around alpha* with steps
+    that move each position by at most a quarter of the noise's scale (and at most
+    1/80 LSB) finds an angle close to the bound when A >> LSB; the best step is refined
+    by golden-section search.
+
+    Returns
+    -------
+    alpha_rad : float
+        The worst angle found, in [0, 2 pi). [rad]
+    rms_rad : float
+        Its RMS error (:func:`angle_error_quantised`). [rad]
+    bound_rad : float
+        The torus bound at this amplitude; ``rms_rad`` is at most this (to first order
+        in LSB/A). [rad]
+    """
+    m = int(samples_per_estimate)
+    lsb = 2.0 * float(full_scale_v) / 2.0 ** (adc_bits - enob_loss)
+    a = float(amplitude_v)
+    sp = float(noise_v) * math.sqrt(m) / lsb
+    kw = dict(noise_v=noise_v, correlation=correlation, channel_noise_ratio=channel_noise_ratio, adc_bits=adc_bits,
+              full_scale_v=full_scale_v, enob_loss=enob_loss, samples_per_estimate=m)
+    if is_classical(sp, channel_noise_ratio * sp, correlation):
+        tw_alpha = np.pi / 4 if correlation <= 0 else 3 * np.pi / 4
+        w = float(classical_w(sp, channel_noise_ratio * sp, correlation, m))
+    else:
+        tw = torus_worst(sp, channel_noise_ratio * sp, correlation, m)
+        tw_alpha, w = float(tw.alpha_rad[0]), float(tw.w[0])
+    bound = w * lsb / a
+    if half_width_rad is None:
+        half_width_rad = min(0.05, 300.0 * lsb / a)
+    step = min(0.25 * max(min(sp, channel_noise_ratio * sp), 1e-6), 1.0 / 80) * lsb / a
+    npts = int(min(max_points, 2 * half_width_rad / step + 1))
+    best_a, best_r = tw_alpha, -1.0
+    for centre in (tw_alpha, tw_alpha + np.pi):
+        grid = centre + np.linspace(-half_width_rad, half_width_rad, npts)
+        for chunk in np.array_split(grid, max(1, npts // 50_000)):
+            r = angle_error_quantised(a, chunk, **kw).rms_rad
+            i = int(np.argmax(r))
+            if r[i] > best_r:
+                best_a, best_r = float(chunk[i]), float(r[i])
+    h = 2 * half_width_rad / max(npts - 1, 1)
+    lo, hi = best_a - h, best_a + h
+    gr = 0.5 * (math.sqrt(5.0) - 1.0)
+    for _ in range(30):
+        x1, x2 = hi - gr * (hi - lo), lo + gr * (hi - lo)
+        r1, r2 = angle_error_quantised(a, np.array([x1, x2]), **kw).rms_rad
+        if r1 >= r2:
+            hi = x2
+        else:
+            lo = x1
+    x = 0.5 * (lo + hi)
+    rx = float(angle_error_quantised(a, x, **kw).rms_rad)
+    if rx > best_r:
+        best_a, best_r = x, rx
+    return best_a % (2 * np.pi), best_r, bound
