@@ -76,10 +76,10 @@ def _db(x):
         return 20.0 * np.log10(x)
 
 
-def budget_arrays(*, sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v,
+def budget_arrays(*, sigma_target_rad, amplitude_min_v, amplitude_max_v=None, noise_floor_db, reference_v,
                   correlation, channel_noise_ratio=1.0, full_scale_v, enob_loss=0.0,
                   samples_per_estimate=1, gain=1.0, bandwidth_hz=np.nan, level_k=1.0,
-                  reference_scales_with_amplitude=False):
+                  reference_scales_with_amplitude=False, dither_search=True, table=False):
     """Solve the budget for arrays of design points (all arguments broadcast).
 
     Parameters
@@ -87,7 +87,7 @@ def budget_arrays(*, sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_f
     sigma_target_rad : array_like
         Allowed 1-sigma electrical-angle error sigma*. [rad]
     amplitude_min_v, amplitude_max_v : array_like
-        Envelope amplitude range at the input stage, A_min and A_max. [V]
+        Envelope amplitude range at the input stage, A_min and A_max (default A_min). [V]
     noise_floor_db : array_like
         Analog noise of channel 1's envelope estimate against ``reference_v``. [dB]
     reference_v : array_like
@@ -111,6 +111,14 @@ def budget_arrays(*, sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_f
     reference_scales_with_amplitude : bool
         True when the noise reference is the minimum amplitude (then no amplitude makes
         an infeasible case feasible).
+    dither_search : bool
+        Search for fewer bits with added dither where the real quantiser asks for more
+        than the classical model (about 25 worst-case evaluations per such point);
+        False leaves the dither columns NaN.
+    table : bool
+        Take the real quantiser's worst-case coefficient from an interpolated table
+        (:func:`gyrocalc.quantiser.torus_coefficient`, conservative by at most
+        :data:`gyrocalc.quantiser.TABLE_RTOL`) instead of a search per point: for sweeps.
 
     Returns
     -------
@@ -125,12 +133,12 @@ def budget_arrays(*, sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_f
         return _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v,
                               correlation,
                               channel_noise_ratio, full_scale_v, enob_loss, samples_per_estimate, gain,
-                              bandwidth_hz, level_k, reference_scales_with_amplitude)
+                              bandwidth_hz, level_k, reference_scales_with_amplitude, dither_search, table)
 
 
 def _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v, correlation,
                    channel_noise_ratio, full_scale_v, enob_loss, samples_per_estimate, gain,
-                   bandwidth_hz, level_k, reference_scales_with_amplitude):
+                   bandwidth_hz, level_k, reference_scales_with_amplitude, dither_search, table):
     sig = np.asarray(sigma_target_rad, dtype=float)
     g = np.asarray(gain, dtype=float)
     a_adc = g * np.asarray(amplitude_min_v, dtype=float)
@@ -161,12 +169,14 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_flo
         q_max = np.sqrt(np.where(feasible, q_room2, np.nan))
     bits_classical = bits_for(q_max)
     bits_noiseless_classical = bits_for(budget)
-    a_max_adc = g * np.asarray(amplitude_max_v, dtype=float)
+    a_max_adc = g * np.asarray(amplitude_min_v if amplitude_max_v is None else amplitude_max_v, dtype=float)
     shape = np.broadcast_shapes(*(np.shape(x) for x in (sig, a_adc, a_max_adc, c, r, fs, loss, m, nf, ref, g)))
     ex = _exact_quantiser(*(np.broadcast_to(x, shape) for x in (
         sig, a_adc, a_max_adc, noise, c, r, fs, loss, m, lam_r, bits_classical, bits_noiseless_classical)),
-        np.broadcast_to(feasible, shape))
+        np.broadcast_to(feasible, shape), dither_search, table)
     bits = ex["bits"]
+    # the real quantiser may miss the target at any resolution (a clipping read-out)
+    feasible = feasible & np.isfinite(bits)
     q = quantisation_noise(bits, fs, loss, m)
     n_max = ex["n_max"]
     achieved = ex["achieved"]
@@ -247,12 +257,12 @@ def _bracketed_root(f, lo, hi, iterations=60):
         f_hi[a] = np.where(side[a] == 1, 0.5 * f_hi[a], f_hi[a])
         f_lo[b] = np.where(side[b] == -1, 0.5 * f_lo[b], f_lo[b])
         side[a], side[b] = 1, -1
-        conv = act[(x_hi[act] - x_lo[act]) < 1e-9]
+        conv = act[(x_hi[act] - x_lo[act]) < 1e-7]
         done[conv] = True
     return np.where(f_hi <= 0, hi, np.exp(x_lo)), np.exp(x_hi)
 
 
-def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c, bits0_c, feasible):
+def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c, bits0_c, feasible, dither=True, table=False):
     """Bits, sensitivity and dither from the exact statistics of the real quantiser.
 
     The classical bits are a lower bound (the exact worst case over the torus of
@@ -281,7 +291,8 @@ def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c,
     def err(i, nn, bb, dith=0.0):
         ix = (slice(None),) + (None,) * (np.ndim(nn) - 1) if np.ndim(nn) > 1 else slice(None)
         sel = lambda x: x[i][ix]  # noqa: E731
-        return worst_case_rms(sel(a_min), sel(a_max), nn, sel(r), sel(c), bb, sel(fs), sel(loss), sel(m), dith)
+        return worst_case_rms(sel(a_min), sel(a_max), nn, sel(r), sel(c), bb, sel(fs), sel(loss), sel(m), dith,
+                              table=table)
 
     def climb(i, nn, start):
         """Smallest bits >= start meeting the target at analog noise nn (points i)."""
@@ -374,7 +385,7 @@ def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c,
                                              np.minimum(tiny, noise[k]), noise[k])
     # dither: fewer bits (down to the classical count) that meet the target with noise
     # added before the quantiser, independent per channel
-    j = np.flatnonzero(bits > bits_c[i])
+    j = np.flatnonzero(bits > bits_c[i]) if dither else np.zeros(0, dtype=int)
     if j.size:
         ii = i[j]
         found = np.full(j.size, np.nan)

@@ -451,6 +451,7 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
             "predicted_rms_over_angles_rad": float(np.sqrt(np.mean(pred[i, uni] ** 2))),
             "max_abs_z": float(np.max(np.abs(z))),
             "angles_compared": int(np.count_nonzero(seen[i])),
+            "within_3_se": float(np.mean(np.abs(z[seen[i]]) <= 3.0)) if seen[i].any() else None,
             "mean_spread_over_angles_rad": float(res.mean_rad[i, uni].std()),
             "std_over_trials_rad": float(np.sqrt(np.mean(res.std_rad[i, uni] ** 2))),
         })
@@ -533,7 +534,8 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
     then the columns of a `gyrocalc solve` case.
     """
     from .errors import GyrocalcError
-    from .sweep import CHUNK_SIZE, csv_header, format_chunk, load_sweep
+    from .quantiser import TABLE_RTOL
+    from .sweep import CHUNK_SIZE, DITHER_SEARCH_MAX_POINTS, csv_header, format_chunk, load_sweep
 
     _check_parent(output, "-o")
     _check_parent(plot_file, "--plot")
@@ -545,7 +547,7 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
         _require_matplotlib()
     sw = load_sweep(sweep_file, overrides)
     columns = sw.columns
-    stats = {"feasible": 0, "undithered": 0}
+    stats = {"feasible": 0}
 
     def write(fh, progress=None):
         if fmt == "csv":
@@ -553,7 +555,6 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
         for cols in sw.chunks(CHUNK_SIZE):
             feasible = cols["feasible"]
             stats["feasible"] += int(feasible.sum())
-            stats["undithered"] += int((cols["dithered"] == 0).sum())
             fh.write(format_chunk(cols, columns, fmt))
             if progress is not None:
                 progress(len(feasible))
@@ -576,9 +577,10 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
     if stats["feasible"] < sw.size:
         msgs.append(f"{sw.size - stats['feasible']} of {sw.size} points are infeasible "
                     "(no ADC resolution meets the target; adc_bits is empty)")
-    if stats["undithered"]:
-        msgs.append(f"{stats['undithered']} feasible points do not dither the quantiser (dithered = false); "
-                    "check them with `gyrocalc simulate`")
+    if not sw.dither_search:
+        msgs.append(f"{sw.size} points: the dither columns are left empty above {DITHER_SEARCH_MAX_POINTS} points "
+                    "and the real quantiser's worst case comes from its table (conservative by at most "
+                    f"{TABLE_RTOL:.0e}); `gyrocalc solve` on a point gives both exactly")
     _warn(msgs)
     return ExitStatus.OK
 

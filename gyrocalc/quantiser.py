@@ -95,6 +95,9 @@ __all__ = [
     "torus_worst",
     "classical_w",
     "is_classical",
+    "torus_coefficient",
+    "worst_case_rms",
+    "search_worst_angle",
     "CLASSICAL_SIGMA_LSB",
 ]
 
@@ -719,8 +722,74 @@ def _clipping_arc(s1, s2, m, u_max, cmin, cmax):
     return out
 
 
+#: the table's nodes: s = 1.5 * 2^(-k / 32), k = 0, 1, ... (2.2 % apart)
+_TABLE_PER_OCTAVE = 32
+#: the table's values are raised by this factor: an allowance for the cubic
+#: interpolation between nodes, whose largest error the tests measure at under 1e-4
+TABLE_RTOL = 3e-4
+
+
+#: nodes of the coefficient table computed so far in this process, per (s2/s1, rho, M)
+_NODE_CACHE: dict = {}
+
+
+def _table_nodes(ratio: float, rho: float, m: float, k: np.ndarray) -> np.ndarray:
+    """Coefficient w at table nodes k (s = 1.5 * 2^(k/32)), computing only the missing ones."""
+    cache = _NODE_CACHE.setdefault((float(ratio), float(rho), float(m)), {})
+    missing = np.array(sorted({int(v) for v in k} - cache.keys()), dtype=float)
+    if missing.size:
+        nodes = 1.5 * np.exp2(missing / _TABLE_PER_OCTAVE)
+        for kk, ww in zip(missing, torus_worst(nodes, ratio * nodes, rho, m).w):
+            cache[int(kk)] = float(ww)
+    return np.array([cache[int(v)] for v in k])
+
+
+def torus_coefficient(s1, s2, rho, m, *, table=False):
+    """The torus coefficient w of :func:`torus_worst` for many points, optionally tabulated.
+
+    With ``table``, points are grouped by (s2/s1, rho, M) and w is interpolated (cubic in
+    log-log) between nodes 2.2 % apart, computed once per process, then raised by
+    :data:`TABLE_RTOL` so that it stays an upper bound; this makes large sweeps cost a
+    few hundred searches in all instead of dozens per point. Without, each point is
+    searched. [LSB]
+    """
+    s1, s2, rho, m = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(s1, s2, rho, m))
+    if not table or s1.size == 0:
+        return torus_worst(s1, s2, rho, m).w if s1.size else np.zeros(0)
+    w = np.empty(s1.size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(s1 > 0, s2 / s1, np.nan)
+    direct = ~np.isfinite(ratio)
+    if direct.any():
+        w[direct] = torus_worst(s1[direct], s2[direct], rho[direct], m[direct]).w
+    keys = np.stack([ratio, rho, m], axis=1)
+    rows = np.flatnonzero(~direct)
+    if rows.size:
+        _, inverse = np.unique(keys[rows], axis=0, return_inverse=True)
+        inverse = np.ravel(inverse)
+        for g in range(inverse.max() + 1):
+            sel = rows[inverse == g]
+            c, r, mm = keys[sel[0]]
+            x = np.log2(s1[sel] / 1.5) * _TABLE_PER_OCTAVE          # fractional node index
+            base = np.floor(x).astype(int)
+            k = np.unique(np.concatenate([base + d for d in (-1, 0, 1, 2)]))
+            wn = _table_nodes(c, r, mm, k)
+            # the four nodes around each point: base-1 .. base+2
+            lut = dict(zip(k.tolist(), np.log(wn)))
+            xs = np.stack([base + d for d in (-1, 0, 1, 2)], axis=1)
+            ys = np.vectorize(lut.__getitem__)(xs)
+            t = x - base                                            # in [0, 1)
+            # Lagrange weights for nodes at -1, 0, 1, 2
+            l0 = -t * (t - 1) * (t - 2) / 6
+            l1 = (t + 1) * (t - 1) * (t - 2) / 2
+            l2 = -(t + 1) * t * (t - 2) / 2
+            l3 = (t + 1) * t * (t - 1) / 6
+            w[sel] = np.exp(l0 * ys[:, 0] + l1 * ys[:, 1] + l2 * ys[:, 2] + l3 * ys[:, 3]) * (1.0 + TABLE_RTOL)
+    return w
+
+
 def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
-                   full_scale_v, enob_loss=0.0, samples_per_estimate=1, dither_v=0.0):
+                   full_scale_v, enob_loss=0.0, samples_per_estimate=1, dither_v=0.0, *, table=False):
     """Worst-case RMS angle error of the crest read-out over [A_min, A_max] and every angle.
 
     Parameters
@@ -735,6 +804,9 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
         N [bit], FS [V], bits lost [bit], M [-].
     dither_v : array_like
         Extra Gaussian dither per sample, independent between the channels. [V rms]
+    table : bool
+        Interpolate the coefficient from a table (:func:`torus_coefficient`) instead of
+        searching each point: for large sweeps.
 
     Returns
     -------
@@ -754,6 +826,13 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
         enob_loss, samples_per_estimate, dither_v)))
     shape = args[0].shape
     a_min, a_max, n, r, c, bits, fs, loss, m, d = (a.ravel() for a in args)
+    valid = np.isfinite(np.stack([a_min, a_max, n, r, c, bits, fs, loss, m, d])).all(axis=0) & (a_min > 0)
+    if not valid.all():
+        out = np.full(a_min.size, np.nan)
+        if valid.any():
+            out[valid] = worst_case_rms(*(x[valid] for x in (a_min, a_max, n, r, c, bits, fs, loss, m, d)),
+                                        table=table)
+        return out.reshape(shape)
     lsb = 2.0 * fs / np.exp2(bits - loss)
     sp = n * np.sqrt(m) / lsb                             # per-sample analog noise, channel 1 [LSB]
     dd = d / lsb
@@ -764,7 +843,7 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     w = classical_w(s1, s2, rho, m)
     rest = ~is_classical(s1, s2, rho)
     if np.any(rest):
-        w[rest] = torus_worst(s1[rest], s2[rest], rho[rest], m[rest]).w
+        w[rest] = torus_coefficient(s1[rest], s2[rest], rho[rest], m[rest], table=table)
     out = w * lsb / a_min
     cmin, cmax = quantiser_levels(bits, loss)
     u_max = a_max / lsb

@@ -292,14 +292,14 @@ def simulate_table(data: dict, console) -> None:
     t.add_column(f"rms there\npredicted {unit}", justify="right")
     t.add_column(f"rms over angles\nsimulated {unit}", justify="right")
     t.add_column(f"rms over angles\npredicted {unit}", justify="right")
-    t.add_column("angle by angle\nmax |z|", justify="right")
+    t.add_column("angles within\n3 std errors", justify="right")
     for r in rows:
-        z = r["max_abs_z"]
+        w = r["within_3_se"]
         t.add_row(format_quantity(r["amplitude_v"], "V"), f"{math.degrees(r['worst_angle_rad']):.3f}",
                   f"{r['worst_rms_rad'] / per:.4g} ± {r['worst_rms_se_rad'] / per:.2g}",
                   f"{r['predicted_worst_rad'] / per:.4g}", f"{r['rms_over_angles_rad'] / per:.4g}",
                   f"{r['predicted_rms_over_angles_rad'] / per:.4g}",
-                  ("[green]" if z < 4.5 else "[yellow]") + f"{z:.2f}[/]")
+                  "—" if w is None else ("[green]" if w >= 0.95 else "[yellow]") + f"{100 * w:.1f} %[/]")
     console.print(t)
     colour = {"meets": "green", "misses": "red", "inconclusive": "yellow"}[data["verdict"]]
     tu, tp = _angle_unit(data["target_angle_error_rad"])

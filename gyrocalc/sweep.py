@@ -62,6 +62,8 @@ __all__ = [
 
 #: rows evaluated (and formatted) at a time: bounded memory, ~25 MB of arrays per chunk
 CHUNK_SIZE = 100_000
+#: sweeps of more points leave the dither columns empty (run solve on a point for them)
+DITHER_SEARCH_MAX_POINTS = 200
 #: the largest sweep accepted (1e8 points is ~20 GB of CSV)
 MAX_POINTS = 100_000_000
 
@@ -89,7 +91,8 @@ SWEEPABLE: dict[str, tuple[str, str, str]] = {
 # spec keys that exist but are not numbers: set them with --set, run one sweep per value
 _NOT_SWEEPABLE = ("target.level", "target.angle", "noise_reference")
 
-_INT_COLUMNS = {"adc_bits", "adc_bits_noiseless_front_end", "sensor_mode_number", "adc_samples_per_estimate"}
+_INT_COLUMNS = {"adc_bits", "adc_bits_classical", "adc_bits_with_dither", "adc_bits_noiseless_front_end",
+                "sensor_mode_number", "adc_samples_per_estimate"}
 _BOOL_COLUMNS = {"feasible", "dithered"}
 
 
@@ -174,12 +177,21 @@ class Sweep:
         """
         vals = self.inputs(start, stop) if inputs is None else inputs
         n = len(next(iter(vals.values())))
-        out = budget_arrays(**_point_arrays(self.spec, vals))
+        out = budget_arrays(**_point_arrays(self.spec, vals), dither_search=self.dither_search,
+                            table=not self.dither_search)
         cols = {a.column: np.asarray(vals[a.key], dtype=float) for a in self.axes}
         for k in CASE_KEYS + REQUIREMENT_KEYS:
             if k not in cols:
                 cols[k] = np.broadcast_to(out[k], (n,))
         return cols
+
+    @property
+    def dither_search(self) -> bool:
+        """Small sweeps (at most :data:`DITHER_SEARCH_MAX_POINTS` points) are solved point by
+        point as `solve` does, dither search included; larger ones take the real
+        quantiser's coefficient from an interpolated table (conservative by at most
+        :data:`gyrocalc.quantiser.TABLE_RTOL`) and leave the dither columns empty."""
+        return self.size <= DITHER_SEARCH_MAX_POINTS
 
     def chunks(self, chunk_size: int = CHUNK_SIZE) -> Iterator[dict[str, np.ndarray]]:
         """Yield :meth:`evaluate` for consecutive chunks of at most ``chunk_size`` points."""

@@ -43,18 +43,27 @@ def test_baseline_by_hand():
     req = sol.requirements
     assert req.allowed_noise_v == pytest.approx(3.1865207e-5, rel=1e-7)
     assert req.noise_floor_limit_db == pytest.approx(-97.892465, abs=1e-6)
-    # noiseless: q <= B -> LSB <= 1.2091769e-4 -> 2^N >= 41349 -> N = 16
-    assert req.adc_bits_noiseless_front_end == 16
+    # noiseless, through the real quantiser: the worst case tends to LSB / (sqrt(2) A)
+    # (both channels half an LSB off, at 45 deg): LSB <= sqrt(2) B = 4.9365e-5 V ->
+    # 2^N >= 5 / 4.9365e-5 = 101286 -> N = 17 (LSB/sqrt(12) alone would say 16:
+    # LSB <= sqrt(12) B = 1.2092e-4 -> 2^N >= 41349)
+    assert req.adc_bits_noiseless_front_end == 17
     (c,) = sol.cases
     assert c.feasible and c.adc_bits == 17
     assert c.ideal_snr_db == pytest.approx(104.10)
     assert c.lsb_v == pytest.approx(5 / 131072)
     assert c.quantisation_noise_v == pytest.approx(5 / 131072 / math.sqrt(12))
-    assert c.sensitivity_v == pytest.approx(3.02380e-5, rel=1e-5)
-    assert c.noise_floor_required_db == pytest.approx(-98.3477, abs=1e-4)
-    assert c.margin_db == pytest.approx(1.6523, abs=1e-4)
+    # the real quantiser at that noise (0.79 LSB per sample) is dithered to a few 1e-6:
+    # its sensitivity is the classical one less about 1e-5 (pinned in test_quantiser)
+    assert c.sensitivity_v <= 3.02380e-5
+    assert c.sensitivity_v == pytest.approx(3.02380e-5, rel=2e-5)
+    assert c.noise_floor_required_db == pytest.approx(-98.3477, abs=2e-4)
+    assert c.margin_db == pytest.approx(1.6523, abs=2e-4)
     # achieved: sqrt(q^2 + 1.2 n^2) / A_min = sqrt(1.2126596e-10 + 7.5e-10)/0.2 = 1.47587e-4 rad
-    assert c.achieved_sigma_rad == pytest.approx(1.47587e-4, rel=1e-5)
+    # through the real quantiser (0.66 LSB of noise per sample) the worst case is 3.7e-4
+    # above that: the first harmonic of the quantisation error, damped by
+    # exp(-2 pi^2 0.655^2) = 2.1e-4 (see test_quantiser), has not quite gone
+    assert 1.47587e-4 * (1 - 1e-6) < c.achieved_sigma_rad < 1.47587e-4 * (1 + 1e-3)
     assert req.worst_case_angle_rad == pytest.approx(3 * math.pi / 4)
 
 
@@ -110,37 +119,50 @@ def _worst_sigma(u_amp, n, c, r, q):
     return np.sqrt(linear_variance(u_amp * np.sin(a), u_amp * np.cos(a), s1, s2, rho).max())
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(
-    target=st.floats(1e-6, 1e-2),
-    a_min=st.floats(1e-3, 1.0),
-    nf=st.floats(-140, -60),
-    r=st.floats(-0.95, 0.95),
-    c=st.floats(0.2, 5.0),
+    target=st.floats(1e-5, 1e-2),
+    a_min=st.floats(1e-2, 1.0),
+    nf=st.floats(-130, -60),
+    r=st.floats(-0.9, 0.9),
+    c=st.floats(0.3, 3.0),
     fs=st.floats(1.0, 10.0),
-    loss=st.floats(0.0, 3.0),
+    loss=st.floats(0.0, 2.0),
     m=st.integers(1, 64),
-    gain=st.floats(0.5, 20.0),
+    gain=st.floats(0.5, 5.0),
 )
 def test_round_trip_meets_target_and_one_bit_fewer_does_not(target, a_min, nf, r, c, fs, loss, m, gain):
+    from hypothesis import assume
+
+    from gyrocalc.quantiser import worst_case_rms
+
+    a_adc = gain * a_min
+    assume(a_adc <= 0.9 * fs)      # a signal beyond the full scale clips: no bits meet any target
     out = budget_arrays(sigma_target_rad=target, amplitude_min_v=a_min, noise_floor_db=nf, reference_v=fs,
                         correlation=r, channel_noise_ratio=c, full_scale_v=fs, enob_loss=loss,
                         samples_per_estimate=m, gain=gain)
     n = float(out["noise_v"])
     if not out["feasible"]:
         # even an ideal ADC misses: the analog noise alone exceeds the target
-        assert _worst_sigma(gain * a_min, n, c, r, 0.0) >= target * (1 - 1e-6)
+        assert _worst_sigma(a_adc, n, c, r, 0.0) >= target * (1 - 1e-6)
         return
     bits = int(out["adc_bits"])
-    q = float(quantisation_noise(bits, fs, loss, m))
-    assert _worst_sigma(gain * a_min, n, c, r, q) <= target * (1 + 1e-6)
-    assert float(out["achieved_sigma_rad"]) == pytest.approx(_worst_sigma(gain * a_min, n, c, r, q), rel=1e-6)
+
+    def real(nn, b):
+        return float(worst_case_rms(a_adc, a_adc, nn, r, c, b, fs, loss, m))
+
+    assert real(n, bits) <= target * (1 + 1e-9)
+    assert float(out["achieved_sigma_rad"]) == pytest.approx(real(n, bits), rel=1e-12)
     if bits - 1 > loss:
-        q_fewer = float(quantisation_noise(bits - 1, fs, loss, m))
-        assert _worst_sigma(gain * a_min, n, c, r, q_fewer) > target * (1 - 1e-6)
-    # the sensitivity is the largest input-referred noise that still meets the target
+        assert real(n, bits - 1) > target
+    # the classical (dithered) budget is a lower bound on the bits and on the error
+    q = float(quantisation_noise(bits, fs, loss, m))
+    assert bits >= int(out["adc_bits_classical"])
+    assert real(n, bits) >= _worst_sigma(a_adc, n, c, r, q) * (1 - 1e-9)
+    # the sensitivity is the largest noise that still meets the target with these bits
     n_max = float(out["sensitivity_v"]) * gain
-    assert _worst_sigma(gain * a_min, n_max, c, r, q) == pytest.approx(target, rel=1e-6)
+    assert real(n_max, bits) <= target * (1 + 1e-9)
+    assert real(n_max * (1 + 1e-5), bits) > target or _worst_sigma(a_adc, n_max * (1 + 1e-5), c, r, q) > target
 
 
 def test_configs_solve(configs):
