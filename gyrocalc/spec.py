@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ from typing import Any
 import yaml
 
 from .errors import SpecError, UnitError
-from .units import Level, expected_text, format_quantity, parse_level, parse_quantity
+from .units import Level, _in_float_range, expected_text, format_quantity, parse_level, parse_quantity
 
 __all__ = [
     "Spec",
@@ -73,10 +74,13 @@ def _positive(kind: str):
 def _plain_number(v: object) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise UnitError(f"expected a number, got {v!r}")
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:
+        raise UnitError(f"is beyond the float range (about 1.8e308), got {str(v)[:12]}...") from None
     if not math.isfinite(x):
         raise UnitError(f"must be finite, got {v}")
-    return x
+    return _in_float_range(x, x, v)
 
 
 def _correlation(v: object) -> float:
@@ -123,14 +127,19 @@ def _int_at_most(limit: int, why: str):
     return check
 
 
-def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float, ...]:
+def parse_range(v: object, kind: str, *, allow_log: bool = False, max_values: int | None = None,
+                why: str = "limit MAX_RANGE_VALUES") -> tuple[float, ...]:
     """Expand one value, a list, or a range mapping into a tuple of SI values.
 
     A range is ``{from: X, to: Y, step: S}`` (S's sign is taken from the direction, the
     end is included when it falls on the grid) or ``{from: X, to: Y, num: N}``
     (N points, ends included), with ``scale: log`` for geometric spacing when
-    ``allow_log``. Raises :class:`KeyedValueError` or :class:`UnitError`.
+    ``allow_log``. More than ``max_values`` values (default
+    :data:`~gyrocalc.limits.MAX_RANGE_VALUES`) are refused before any is made, the
+    error naming ``why``. Raises :class:`KeyedValueError` or :class:`UnitError`.
     """
+    if max_values is None:
+        from .limits import MAX_RANGE_VALUES as max_values
     if isinstance(v, dict):
         allowed = {"from", "to", "step", "num"} | ({"scale"} if allow_log else set())
         for k in v:
@@ -151,6 +160,8 @@ def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float
             num = v["num"]
             if isinstance(num, bool) or not isinstance(num, int) or num < 1:
                 raise KeyedValueError("num", f"expected a whole number >= 1, got {num!r}", num)
+            if num > max_values:
+                raise KeyedValueError("num", f"must be at most {max_values:,} ({why}), got {num:,}", num)
             if scale == "log":
                 if not (lo > 0 and hi > 0):
                     raise KeyedValueError("from", f"a log range needs positive ends, got {v['from']!r}..{v['to']!r}")
@@ -161,14 +172,21 @@ def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float
         step = abs(_keyed("step", v["step"], kind))
         if step == 0:
             raise KeyedValueError("step", f"must be non-zero, got {v['step']!r}", v["step"])
-        n = math.floor(abs(hi - lo) / step * (1 + 1e-12) + 1e-9)
-        if n > 10_000_000:
-            raise KeyedValueError("step", f"gives {n + 1} points, more than 10^7", v["step"])
+        if step < sys.float_info.min:
+            raise KeyedValueError("step", f"is subnormal (below 2.2e-308): the range cannot be stepped, "
+                                  f"got {v['step']!r}", v["step"])
+        span = abs(hi - lo) / step
+        if not span < max_values:  # also inf (overflow of the division)
+            raise KeyedValueError("step", f"gives {span + 1:.3g} values, more than {max_values:,} ({why})",
+                                  v["step"])
+        n = math.floor(span * (1 + 1e-12) + 1e-9)
         sign = 1.0 if hi >= lo else -1.0
         return tuple(lo + sign * step * i for i in range(n + 1))
     if isinstance(v, list):
         if not v:
             raise UnitError("expected at least one value, got an empty list")
+        if len(v) > max_values:
+            raise UnitError(f"{len(v):,} values, more than {max_values:,} ({why})")
         out = []
         for i, item in enumerate(v):
             try:
@@ -179,6 +197,30 @@ def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float
     return (parse_quantity(v, kind),)
 
 
+def range_count(v: object, kind: str) -> int | None:
+    """How many values :func:`parse_range` would give for ``v``, without making them.
+
+    None when that cannot be told cheaply (a malformed range: :func:`parse_range` says
+    what is wrong). Lets a caller refuse a product of ranges before building any.
+    """
+    if isinstance(v, list):
+        return len(v)
+    if not isinstance(v, dict):
+        return 1
+    num = v.get("num")
+    if isinstance(num, int) and not isinstance(num, bool) and "step" not in v:
+        return num
+    try:
+        lo, hi = parse_quantity(v["from"], kind), parse_quantity(v["to"], kind)
+        step = abs(parse_quantity(v["step"], kind))
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not step >= sys.float_info.min:
+        return None
+    span = abs(hi - lo) / step
+    return math.floor(span * (1 + 1e-12) + 1e-9) + 1 if math.isfinite(span) and span < 2**62 else 2**62
+
+
 def _keyed(key: str, value: object, kind: str) -> float:
     try:
         return parse_quantity(value, kind)
@@ -187,7 +229,10 @@ def _keyed(key: str, value: object, kind: str) -> float:
 
 
 def _noise_floors(v: object) -> tuple[float, ...]:
-    return parse_range(v, "level")
+    from .limits import MAX_NOISE_FLOORS
+
+    return parse_range(v, "level", max_values=MAX_NOISE_FLOORS,
+                       why="limit MAX_NOISE_FLOORS: one solve case each; sweep more with `gyrocalc sweep`")
 
 
 def _level(v: object) -> Level:
@@ -467,18 +512,74 @@ class SourceMap:
         return self.lines.get((), (self.file, None))
 
 
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+def _expanded_size(node, memo: dict, active: set) -> int:
+    """Nodes of ``node`` with every alias expanded (memoised: linear in the distinct nodes).
+
+    Raises ``_YamlLimit`` on a recursive alias (a node that contains itself).
+    """
+    key = id(node)
+    if key in memo:
+        return memo[key]
+    if key in active:
+        raise _YamlLimit("an alias refers to a node that contains it (a recursive structure)",
+                         node.start_mark)
+    active.add(key)
+    n = 1
+    if isinstance(node, yaml.MappingNode):
+        for knode, vnode in node.value:
+            n += _expanded_size(knode, memo, active) + _expanded_size(vnode, memo, active)
+    elif isinstance(node, yaml.SequenceNode):
+        for item in node.value:
+            n += _expanded_size(item, memo, active)
+    active.discard(key)
+    memo[key] = n
+    return n
+
+
 def _construct(node, path, lines, file, loader):
     if isinstance(node, yaml.MappingNode):
         out = {}
+        merged = []
         for knode, vnode in node.value:
+            if knode.tag == _MERGE_TAG:  # `<<: *defaults` (YAML merge key)
+                merged.append(vnode)
+        # merged mappings first (earlier ones win), then the mapping's own keys override them
+        for vnode in merged:
+            sources = vnode.value if isinstance(vnode, yaml.SequenceNode) else [vnode]
+            for src in sources:
+                if not isinstance(src, yaml.MappingNode):
+                    raise SpecError("a merge key (<<) takes a mapping or a list of mappings, got "
+                                    f"{loader.construct_object(src, deep=True)!r}", file=file,
+                                    line=src.start_mark.line + 1, key=".".join(map(str, path)) or None)
+                sub_lines: dict = {}
+                part = _construct(src, path, sub_lines, file, loader)
+                for k, v in part.items():
+                    if k not in out:
+                        out[k] = v
+                        lines.update({p: w for p, w in sub_lines.items() if p[:len(path) + 1] == path + (k,)})
+        own = set()
+        for knode, vnode in node.value:
+            if knode.tag == _MERGE_TAG:
+                continue
+            if not isinstance(knode, yaml.ScalarNode):
+                raise SpecError("a key must be a name, got a " + ("list" if isinstance(knode, yaml.SequenceNode)
+                                                                  else "mapping"), file=file,
+                                line=knode.start_mark.line + 1, key=".".join(map(str, path)) or None)
             key = loader.construct_object(knode, deep=True)
-            if isinstance(key, (list, dict)) or key is None:
+            if key is None:
                 raise SpecError(f"a key must be a name, got {key!r}", file=file,
                                 line=knode.start_mark.line + 1, key=".".join(map(str, path)) or None)
             key = str(key)
-            if key in out:
+            if key in own:
                 raise SpecError("duplicate key", file=file, line=knode.start_mark.line + 1,
                                 key=".".join(map(str, path + (key,))))
+            own.add(key)
+            if key in out:  # overrides a merged key: forget the merged key's lines
+                for p in [p for p in lines if p[:len(path) + 1] == path + (key,)]:
+                    del lines[p]
             lines[path + (key,)] = (file, knode.start_mark.line + 1)
             out[key] = _construct(vnode, path + (key,), lines, file, loader)
         return out
@@ -491,14 +592,78 @@ def _construct(node, path, lines, file, loader):
     return loader.construct_object(node, deep=True)
 
 
+class _YamlLimit(Exception):
+    """A document beyond the parse limits (depth, aliases, expanded size)."""
+
+    def __init__(self, message: str, mark):
+        super().__init__(message)
+        self.message = message
+        self.mark = mark
+
+
 class _Loader(yaml.SafeLoader):
     """YAML's safe loader, reading numbers as YAML 1.2 does: ``2e-1`` is a float.
 
     (PyYAML follows YAML 1.1, where an exponent needs a dot, ``2.0e-1``, and ``2e-1``
-    is a string.)
+    is a string.) The composer is bounded: nesting deeper than
+    :data:`~gyrocalc.limits.MAX_YAML_DEPTH` and more than
+    :data:`~gyrocalc.limits.MAX_YAML_ALIASES` alias uses are refused as they are read
+    (before Python's stack or the expansion of an alias bomb), and numbers beyond the
+    float range, or that underflow, are refused where they are written.
     """
 
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+        self._aliases = 0
 
+    def compose_node(self, parent, index):
+        from .limits import MAX_YAML_ALIASES, MAX_YAML_DEPTH
+
+        if self.check_event(yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_YAML_ALIASES:
+                raise _YamlLimit(f"more than {MAX_YAML_ALIASES} aliases (*name) in one document "
+                                 "(limit MAX_YAML_ALIASES)", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise _YamlLimit(f"nested deeper than {MAX_YAML_DEPTH} levels (limit MAX_YAML_DEPTH; a spec "
+                                 "is 3 levels deep)", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_yaml_int(self, node):
+        text = str(node.value).replace("_", "").lstrip("+-")
+        if len(text) > 310 and text.isdigit():  # 1.8e308 has 309 digits; str->int is quadratic
+            raise _YamlLimit(f"the integer {node.value[:12]}... ({len(text)} digits) is beyond the float range "
+                             "(about 1.8e308)", node.start_mark)
+        value = super().construct_yaml_int(node)
+        if abs(value) > _FLOAT_MAX_INT:
+            raise _YamlLimit(f"the integer {node.value[:12]}... is beyond the float range (about 1.8e308)",
+                             node.start_mark)
+        return value
+
+    def construct_yaml_float(self, node):
+        value = super().construct_yaml_float(node)
+        text = str(node.value).lower()
+        written_inf = "inf" in text
+        if math.isinf(value) and not written_inf:
+            raise _YamlLimit(f"{node.value} is beyond the float range (about 1.8e308)", node.start_mark)
+        if value == 0.0 and re.search(r"[1-9]", text.split("e")[0]):
+            raise _YamlLimit(f"{node.value} underflows to 0 (below the smallest float, about 5e-324)",
+                             node.start_mark)
+        if value != 0.0 and abs(value) < sys.float_info.min:
+            raise _YamlLimit(f"{node.value} is subnormal (below 2.2e-308, the smallest normal float): "
+                             "it has lost precision", node.start_mark)
+        return value
+
+
+_FLOAT_MAX_INT = int(sys.float_info.max)
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+_Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
@@ -509,16 +674,27 @@ _Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
+def _compose(text: str, file: str, *, allow_empty: bool = False):
+    """Parse ``text`` into (data, lines) with every parse limit applied."""
+    from .limits import MAX_YAML_NODES
+
     lines: dict = {(): (file, 1)}
     loader = None
     try:
         loader = _Loader(text)
         node = loader.get_single_node()
         if node is None:
+            if allow_empty:
+                return None, lines
             raise SpecError("the file is empty; expected a mapping of spec keys (target, amplitude, ...)",
                             file=file, line=1)
+        size = _expanded_size(node, {}, set())
+        if size > MAX_YAML_NODES:
+            raise SpecError(f"the document expands to {size:.3g} values with its aliases, more than the limit "
+                            f"of {MAX_YAML_NODES:,} (MAX_YAML_NODES)", file=file, line=node.start_mark.line + 1)
         data = _construct(node, (), lines, file, loader)
+    except _YamlLimit as exc:
+        raise SpecError(exc.message, file=file, line=exc.mark.line + 1 if exc.mark else None) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
@@ -527,26 +703,70 @@ def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
     finally:
         if loader is not None:
             loader.dispose()
+    return data, lines
+
+
+def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
+    data, lines = _compose(text, file)
     return data, SourceMap(file, lines)
 
 
+def parse_value(text: str, file: str = "--set", key: str | None = None):
+    """One YAML value (a ``--set`` value) with the parse limits of a spec file.
+
+    Text that is not valid YAML is taken as a string; limits (depth, aliases, float
+    range) are errors located at ``file``.
+    """
+    try:
+        data, _ = _compose(text, file, allow_empty=True)
+    except SpecError as exc:
+        if exc.message.startswith("invalid YAML"):
+            return text
+        raise SpecError(exc.message, file=file, key=key) from None
+    return data
+
+
+STDIN = "-"
+
+
+def read_spec_text(path: str | Path) -> tuple[str, str]:
+    """The text of a spec file (``-`` for standard input) and its name for messages.
+
+    At most :data:`~gyrocalc.limits.MAX_SPEC_BYTES` are read: a bigger file is refused by
+    its size before anything is parsed.
+    """
+    from .limits import MAX_SPEC_BYTES
+
+    file = "<stdin>" if str(path) == STDIN else str(path)
+    try:
+        if str(path) == STDIN:
+            raw = sys.stdin.buffer.read(MAX_SPEC_BYTES + 1)
+        else:
+            with open(path, "rb") as fh:
+                raw = fh.read(MAX_SPEC_BYTES + 1)
+    except FileNotFoundError:
+        raise SpecError("no such file", file=file) from None
+    except IsADirectoryError:
+        raise SpecError("is a directory, expected a YAML file", file=file) from None
+    except OSError as exc:
+        raise SpecError(f"cannot read: {exc.strerror}", file=file) from None
+    if len(raw) > MAX_SPEC_BYTES:
+        raise SpecError(f"is larger than {MAX_SPEC_BYTES // 1024 // 1024} MiB (limit MAX_SPEC_BYTES); a spec is a "
+                        "few hundred bytes", file=file)
+    try:
+        return raw.decode("utf-8"), file
+    except UnicodeDecodeError:
+        raise SpecError("is not UTF-8 text, expected a YAML file", file=file) from None
+
+
 def load_document(path: str | Path | None) -> tuple[dict, SourceMap]:
-    """Read a YAML spec file (or the packaged default) into a mapping and its line map."""
+    """Read a YAML spec file (``-``: standard input; None: the packaged default) into a
+    mapping and its line map."""
     if path is None:
         text = (Path(__file__).parent / "data" / "default.yaml").read_text(encoding="utf-8")
         file = DEFAULT_SPEC
     else:
-        file = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise SpecError("no such file", file=file) from None
-        except IsADirectoryError:
-            raise SpecError("is a directory, expected a YAML file", file=file) from None
-        except UnicodeDecodeError:
-            raise SpecError("is not UTF-8 text, expected a YAML file", file=file) from None
-        except OSError as exc:
-            raise SpecError(f"cannot read: {exc.strerror}", file=file) from None
+        text, file = read_spec_text(path)
     data, where = _parse_yaml(text, file)
     if not isinstance(data, dict):
         kind = "a list" if isinstance(data, list) else f"a {type(data).__name__} ({data!r})"
@@ -566,10 +786,7 @@ def apply_overrides(data: dict, where: SourceMap, overrides: list[str] | tuple[s
             raise SpecError(f"expected key=value, got {item!r}", file="--set")
         key, text = item.split("=", 1)
         key = key.strip()
-        try:
-            value = yaml.load(text, Loader=_Loader) if text.strip() else None  # noqa: S506 (safe)
-        except yaml.YAMLError:
-            value = text
+        value = parse_value(text, "--set", key) if text.strip() else None
         parts = key.split(".")
         if not all(parts):
             raise SpecError(f"expected a dotted key such as amplitude.min, got {key!r}", file="--set")

@@ -42,7 +42,7 @@ import numpy as np
 from .budget import CASE_KEYS, budget_arrays, spec_arrays
 from .errors import SpecError, UnitError
 from .spec import (KeyedValueError, SourceMap, Spec, _did_you_mean, apply_overrides, load_document, parse_range,
-                   validate_spec)
+                   range_count, validate_spec)
 from .units import format_angle, format_quantity
 
 __all__ = [
@@ -293,6 +293,14 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
     keys = [k for k in block if k != "mode"]
     if not keys:
         raise fail("a sweep needs at least one key to sweep (e.g. noise_floor: [-80 dB, -100 dB])")
+    if mode == "grid":  # refuse a huge grid from the ranges' lengths, before making any value
+        counts = [range_count(block[k], "level" if SWEEPABLE[k][0] in ("number", "count") else SWEEPABLE[k][0])
+                  for k in keys if k in SWEEPABLE and block[k] is not None]
+        counts = [c for c in counts if c is not None]
+        counts.append(len(spec.noise_floor) if "noise_floor" not in keys else 1)
+        if math.prod(counts) > max_points:
+            raise fail(f"{math.prod(counts):.3g} points, more than the limit of {max_points:.3g} "
+                       "(MAX_POINTS); use fewer values or several sweeps")
     axes = []
     for key in keys:
         raw = block[key]
@@ -346,7 +354,7 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
                            f"{axes[0].key} has {n0}", a.key)
     sweep = Sweep(spec, mode, tuple(axes), source)
     if sweep.size > max_points:
-        raise fail(f"{sweep.size:.3g} points, more than the limit of {max_points:.3g}; "
+        raise fail(f"{sweep.size:.3g} points, more than the limit of {max_points:.3g} (MAX_POINTS); "
                    "use fewer values or several sweeps")
 
     # amplitude.min <= amplitude.max at every point (the only cross-key rule besides dBFS)

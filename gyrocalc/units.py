@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from dataclasses import dataclass
 
 from .errors import UnitError
@@ -127,7 +128,10 @@ def parse_quantity(value: object, kind: str) -> float:
     if isinstance(value, bool) or value is None:
         raise UnitError(f"{expected_text(kind)}, got {_describe(value)}")
     if isinstance(value, (int, float)):
-        number, factor = float(value), 1.0
+        try:
+            number, factor = float(value), 1.0
+        except OverflowError:
+            raise UnitError(f"is beyond the float range (about 1.8e308), got {str(value)[:12]}...") from None
     elif isinstance(value, str):
         text = value.strip()
         if text.lower() in {"nan", "inf", "+inf", "-inf", "infinity", "-infinity"}:
@@ -151,8 +155,22 @@ def parse_quantity(value: object, kind: str) -> float:
     else:
         raise UnitError(f"{expected_text(kind)}, got {type(value).__name__} {_describe(value)}")
     if not math.isfinite(number):
+        if isinstance(value, str) and "inf" not in value.lower():
+            raise UnitError(f"is beyond the float range (about 1.8e308), got {_describe(value)}")
         raise UnitError(f"must be finite, got {_describe(value)}")
-    return number * factor
+    return _in_float_range(number, number * factor, value)
+
+
+def _in_float_range(number: float, x: float, value: object) -> float:
+    """``x`` (the SI value of ``value``), refused when it overflowed, underflowed or is subnormal."""
+    if not math.isfinite(x):
+        raise UnitError(f"is beyond the float range (about 1.8e308) in SI units, got {_describe(value)}")
+    written = str(value).split("e")[0].split("E")[0] if isinstance(value, str) else ""
+    if x == 0.0 and (number != 0.0 or re.search(r"[1-9]", written)):
+        raise UnitError(f"underflows to 0 (below the smallest float, about 5e-324), got {_describe(value)}")
+    if x != 0.0 and abs(x) < sys.float_info.min:
+        raise UnitError(f"is subnormal (below 2.2e-308, the smallest normal float), got {_describe(value)}")
+    return x
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,90 @@
+"""Resource limits: the largest inputs gyrocalc accepts, and why.
+
+Every limit is checked before the work (or the allocation) it bounds, and the error
+names the limit and the knob that sets the size. The values are chosen so that the
+largest accepted input of each kind runs in well under a minute and a few hundred MB
+of memory on a laptop (the figures are in README.md, "Limits").
+
+This module is pure: constants and checks that raise :class:`~gyrocalc.errors.SpecError`.
+"""
+
+from __future__ import annotations
+
+from .errors import SpecError
+
+__all__ = [
+    "MAX_SPEC_BYTES",
+    "MAX_YAML_DEPTH",
+    "MAX_YAML_ALIASES",
+    "MAX_YAML_NODES",
+    "MAX_RANGE_VALUES",
+    "MAX_NOISE_FLOORS",
+    "MAX_SIM_POINTS",
+    "MAX_SIM_SAMPLES_PER_ESTIMATE",
+    "MAX_SIM_SAMPLES",
+    "check_simulation",
+]
+
+#: a spec file is a few hundred bytes; 4 MiB holds a sweep list of ~200,000 values.
+#: Bigger files are refused by size before they are parsed (read at most this + 1 byte).
+MAX_SPEC_BYTES = 4 * 1024 * 1024
+
+#: mapping/list nesting: a spec is 3 levels deep (sweep ranges 3, merge keys 4);
+#: PyYAML's composer recurses per level and Python's stack ends near 330 levels.
+MAX_YAML_DEPTH = 32
+
+#: alias uses (``*name``) per document: enough for defaults shared by hand, far from
+#: the nine-fold nesting of a "billion laughs" bomb.
+MAX_YAML_ALIASES = 100
+
+#: nodes of the document after alias expansion (a spec has ~50; a long sweep list one
+#: per value): bounds the parse's time and memory whatever the aliases do.
+MAX_YAML_NODES = 1_000_000
+
+#: values of one range or list ({from, to, step | num}): a tuple of 10^6 floats is
+#: ~32 MB and takes ~0.3 s to build; a sweep axis longer than that is not plottable.
+MAX_RANGE_VALUES = 1_000_000
+
+#: noise floors of one spec: solve gives one case (a table row, ~1 KB of JSON) each;
+#: more is a sweep (`gyrocalc sweep` streams rows).
+MAX_NOISE_FLOORS = 10_000
+
+#: simulate: amplitudes x angles. Each point holds ~10 float64 accumulators and
+#: meshgrid arrays (~100 bytes), so 10^6 points stay below 100 MB.
+MAX_SIM_POINTS = 1_000_000
+
+#: simulate holds the M samples of one estimate in its working arrays (about 25 bytes
+#: per sample and channel, simulate_readout's chunk of 2^20 samples): M beyond the
+#: chunk would make one estimate's arrays grow with M (8 GB at M = 10^8).
+MAX_SIM_SAMPLES_PER_ESTIMATE = 2**20
+
+#: simulate: total samples per channel, points x trials x M. The simulation runs at
+#: ~30-60 million samples per channel per second on one core (measured in this tree's
+#: tests on a 2-core CI runner), so 2e9 is about a minute at most.
+MAX_SIM_SAMPLES = 2_000_000_000
+
+
+def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
+                     knobs: str = "--amplitudes x --angles") -> None:
+    """Refuse a simulation beyond the limits, naming the limit and the knobs.
+
+    Raises
+    ------
+    SpecError
+        When ``points``, ``samples_per_estimate`` or ``points * trials * M`` exceed
+        :data:`MAX_SIM_POINTS`, :data:`MAX_SIM_SAMPLES_PER_ESTIMATE` or
+        :data:`MAX_SIM_SAMPLES`.
+    """
+    if samples_per_estimate > MAX_SIM_SAMPLES_PER_ESTIMATE:
+        raise SpecError(f"simulate holds the samples of one estimate in memory: at most "
+                        f"{MAX_SIM_SAMPLES_PER_ESTIMATE:,} (limit MAX_SIM_SAMPLES_PER_ESTIMATE), "
+                        f"got {samples_per_estimate:,}", key="adc.samples_per_estimate",
+                        value=samples_per_estimate)
+    if points > MAX_SIM_POINTS:
+        raise SpecError(f"{points:,} grid points, more than the limit of {MAX_SIM_POINTS:,} "
+                        f"(MAX_SIM_POINTS); lower {knobs}", file="command line")
+    total = points * trials * samples_per_estimate
+    if total > MAX_SIM_SAMPLES:
+        raise SpecError(f"{total:.3g} samples per channel ({knobs} x --trials x adc.samples_per_estimate), "
+                        f"more than the limit of {MAX_SIM_SAMPLES:.3g} (MAX_SIM_SAMPLES, about a minute); "
+                        "lower one of them", file="command line")
