@@ -1,8 +1,9 @@
 """The command line: ``gyrocalc solve | schema | ...``. The only module that prints or exits.
 
-Exit status: 0 success or check passed, 1 a design check failed, 2 bad input or usage,
-130 interrupted. Errors are one line on stderr; ``--traceback`` shows the Python
-traceback instead.
+Exit status: 0 success or check passed (also when the reader of a pipe closed it early),
+1 a design check failed, 2 bad input or usage (or output that cannot be written),
+130 interrupted (Ctrl-C), 143 SIGTERM, 129 SIGHUP. Errors are one line on stderr;
+``--traceback`` shows the Python traceback instead.
 """
 
 from __future__ import annotations
@@ -21,15 +22,116 @@ from .errors import ExitStatus, GyrocalcError  # noqa: E402
 __all__ = ["main"]
 
 
+class _Signalled(BaseException):
+    """SIGTERM or SIGHUP, raised in the main thread so that cleanup runs as for Ctrl-C."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _on_signal(signum, frame):
+    import signal
+
+    for sig in _CAUGHT_SIGNALS:  # a second signal must not interrupt the cleanup
+        signal.signal(sig, signal.SIG_IGN)
+    raise _Signalled(signum)
+
+
+def _catch_signals():
+    """Route SIGTERM and SIGHUP to :class:`_Signalled`; returns the handlers to restore."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    old = {}
+    for sig in _CAUGHT_SIGNALS:
+        try:
+            old[sig] = signal.signal(sig, _on_signal)
+        except (OSError, ValueError):  # pragma: no cover - platforms without the signal
+            pass
+    return old
+
+
+def _restore_signals(old) -> None:
+    import signal
+
+    for sig, handler in old.items():
+        signal.signal(sig, handler)
+
+
+def _names_of_signals():
+    import signal
+
+    return tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+_CAUGHT_SIGNALS = _names_of_signals()
+
+
+def _silence_stdout() -> None:
+    """Point fd 1 at /dev/null, so that the interpreter's final flush of a broken or full
+    stdout neither prints "Exception ignored" nor changes the exit status."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _say(text: str) -> None:
+    try:
+        click.echo(text, err=True)
+    except OSError:  # stderr is gone too: the exit status says it
+        pass
+
+
+#: the exit status a command has decided before its output is written (check's verdict)
+_RESULT = [ExitStatus.OK]
+
+
+class _WriteFailed(Exception):
+    """An OSError while a command ran, kept from click (which exits 1 on EPIPE)."""
+
+    def __init__(self, exc: OSError):
+        super().__init__(str(exc))
+        self.exc = exc
+
+
 class _Group(click.Group):
     """A click group that turns known failures into one-line errors and exit codes."""
 
-    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
-        argv = list(sys.argv[1:] if args is None else args)
-        show_tb = "--traceback" in argv
+    def invoke(self, ctx):
         try:
-            rv = super().main(argv, prog_name or "gyrocalc", complete_var, standalone_mode=False, **extra)
+            return super().invoke(ctx)
+        except OSError as exc:
+            # click turns EPIPE into exit status 1, which means "a check failed" here
+            raise _WriteFailed(exc) from exc
+        except KeyboardInterrupt:
+            import signal
+
+            raise _Signalled(signal.SIGINT) from None  # click would print an empty line first
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        import errno
+        import warnings
+
+        argv = list(sys.argv[1:] if args is None else args)
+        _RESULT[0] = ExitStatus.OK
+        show_tb = "--traceback" in argv
+        old_signals = _catch_signals()
+        try:
+            with warnings.catch_warnings():
+                # numpy's floating-point RuntimeWarnings are not for the user (results that
+                # would be NaN or inf are refused or reported); a run that asked for warnings
+                # as errors (-W error, the test suite) keeps them
+                if not any(f[0] == "error" for f in warnings.filters):
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                rv = super().main(argv, prog_name or "gyrocalc", complete_var, standalone_mode=False, **extra)
             code = rv if isinstance(rv, int) else ExitStatus.OK
+            sys.stdout.flush()
         except click.exceptions.NoArgsIsHelpError as exc:  # pragma: no cover - click >= 8.2
             click.echo(exc.ctx.get_help())
             code = ExitStatus.OK
@@ -39,15 +141,40 @@ class _Group(click.Group):
         except (click.Abort, KeyboardInterrupt):
             if show_tb:
                 raise
-            click.echo("interrupted", err=True)
+            _say("interrupted")
             code = ExitStatus.INTERRUPTED
+        except _Signalled as exc:
+            if show_tb:
+                raise
+            import signal
+
+            if exc.signum == signal.SIGINT:
+                _say("interrupted")
+                code = ExitStatus.INTERRUPTED
+            else:
+                _say(f"terminated by {signal.Signals(exc.signum).name}")
+                code = 128 + exc.signum
         except GyrocalcError as exc:
             if show_tb:
                 raise
-            click.echo(f"error: {exc}", err=True)
+            _say(f"error: {exc}")
             code = ExitStatus.BAD_INPUT
-        except BrokenPipeError:  # pragma: no cover - `gyrocalc ... | head`
-            code = ExitStatus.OK
+        except (OSError, _WriteFailed) as exc:
+            exc = exc.exc if isinstance(exc, _WriteFailed) else exc
+            if exc.errno == errno.EPIPE:
+                # `gyrocalc ... | head`: the reader has what it wanted; nothing is wrong
+                # (a check's verdict, known before its report was cut, still counts)
+                _silence_stdout()
+                code = _RESULT[0]
+            else:
+                if show_tb:
+                    raise exc
+                _silence_stdout()
+                where = exc.filename if exc.filename else "the output"
+                _say(f"error: cannot write {where}: {exc.strerror or exc}")
+                code = ExitStatus.BAD_INPUT
+        finally:
+            _restore_signals(old_signals)
         if standalone_mode:
             sys.exit(int(code))
         return int(code)
@@ -71,6 +198,13 @@ def main(traceback: bool) -> None:
 def _console(stderr: bool = False):
     from rich.console import Console
 
+    class _Console(Console):
+        def on_broken_pipe(self) -> None:
+            # rich exits 1 on a broken pipe; here that would mean "a check failed"
+            self.quiet = True
+            raise BrokenPipeError(32, "Broken pipe")
+
+    Console = _Console  # noqa: N806
     stream = sys.stderr if stderr else sys.stdout
     if stream.isatty():
         return Console(stderr=stderr, highlight=False)
@@ -78,14 +212,28 @@ def _console(stderr: bool = False):
     return Console(stderr=stderr, highlight=False, soft_wrap=True, width=200)
 
 
-def _emit(text: str, output: str | None) -> None:
-    """Write machine-readable output to a file (atomically) or stdout."""
-    if output:
-        from .report import write_atomic
+def _inputs() -> list:
+    """The current command's input files (an output must not overwrite them)."""
+    ctx = click.get_current_context(silent=True)
+    params = ctx.params if ctx is not None else {}
+    files = [params.get(k) for k in ("spec_file", "sweep_file")]
+    files += list(params.get("design_files") or ())
+    return [f for f in files if f]
 
-        write_atomic(output, text)
+
+def _emit(text: str, output: str | None, option: str = "-o") -> None:
+    """Write machine-readable output to a file (atomically, see gyrocalc._io) or stdout."""
+    if output:
+        from ._io import write_atomic
+
+        _notes(write_atomic(output, text, option=option, inputs=_inputs()))
     else:
         click.echo(text, nl=False)
+
+
+def _notes(messages) -> None:
+    for m in messages:
+        click.echo(f"note: {m}", err=True)
 
 
 def _warn(messages) -> None:
@@ -462,14 +610,13 @@ _PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 _PROGRESS_MIN_POINTS = 200_000
 
 
-def _check_parent(path, option: str) -> None:
-    """An output file's folder must exist (checked before any work)."""
-    from pathlib import Path
+def _check_output(path, option: str):
+    """An output's target, checked before any work (folder, kind of file, not an input)."""
+    if not path:
+        return None
+    from ._io import resolve_output
 
-    from .errors import GyrocalcError
-
-    if path and not Path(path).resolve().parent.is_dir():
-        raise GyrocalcError(f"{option} {path}: no such folder {str(Path(path).parent)!r}")
+    return resolve_output(path, option, _inputs())
 
 
 def _require_matplotlib():
@@ -505,8 +652,7 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
     from .errors import GyrocalcError
     from .sweep import CHUNK_SIZE, csv_header, format_chunk, load_sweep
 
-    _check_parent(output, "-o")
-    _check_parent(plot_file, "--plot")
+    targets = [_check_output(output, "-o"), _check_output(plot_file, "--plot")]
     if plot_file:
         from pathlib import Path
 
@@ -528,20 +674,26 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
             if progress is not None:
                 progress(len(feasible))
 
+    from ._io import Outputs
+
     show = sys.stderr.isatty() and sw.size > _PROGRESS_MIN_POINTS
-    if show:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+    # rows and plot are made in full before either is put in place: nothing is written
+    # when the command fails (an error, a signal, a full disk)
+    with Outputs() as out:
+        if show:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-        with Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed:,}/{task.total:,}"),
-                      TimeRemainingColumn(), console=_console(stderr=True), transient=True) as bar:
-            task = bar.add_task("sweep", total=sw.size)
-            _write_rows(output, lambda fh: write(fh, lambda k: bar.advance(task, k)))
-    else:
-        _write_rows(output, write)
-    if plot_file:
-        from .report import plot_sweep
+            with Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed:,}/{task.total:,}"),
+                          TimeRemainingColumn(), console=_console(stderr=True), transient=True) as bar:
+                task = bar.add_task("sweep", total=sw.size)
+                _write_rows(out, targets[0], lambda fh: write(fh, lambda k: bar.advance(task, k)))
+        else:
+            _write_rows(out, targets[0], write)
+        if plot_file:
+            from .report import plot_sweep
 
-        plot_sweep(sw, plot_file)
+            out.write(targets[1], lambda fh: plot_sweep(sw, plot_file, fh=fh), binary=True)
+    _notes(out.notes)
     msgs = []
     if stats["feasible"] < sw.size:
         msgs.append(f"{sw.size - stats['feasible']} of {sw.size} points are infeasible "
@@ -553,11 +705,9 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
     return ExitStatus.OK
 
 
-def _write_rows(output, writer):
-    if output:
-        from .report import write_atomic
-
-        write_atomic(output, writer=writer)
+def _write_rows(out, target, writer):
+    if target is not None:
+        out.write(target, writer)
     else:
         writer(sys.stdout)
 
@@ -583,17 +733,16 @@ def check(design_files, fmt, junit, overrides):
     """
     from .checks import check_design, load_design
 
-    _check_parent(junit, "--junit-xml")
+    _check_output(junit, "--junit-xml")
     reports = []
     for path in design_files:
         spec, design = load_design(path, overrides)
         reports.append(check_design(spec, design, source=str(path)))
+    _RESULT[0] = ExitStatus.OK if all(r.passed for r in reports) else ExitStatus.CHECK_FAILED
     if junit:
-        from .report import write_atomic
-
         from .report import junit_xml
 
-        write_atomic(junit, junit_xml(reports))
+        _emit(junit_xml(reports), junit, "--junit-xml")
     if fmt == "json":
         from .report import dumps
 

@@ -8,12 +8,15 @@ __all__ = ["ExitStatus", "GyrocalcError", "UnitError", "SpecError"]
 
 
 class ExitStatus(IntEnum):
-    """Process exit codes (DESIGN.md section 4)."""
+    """Process exit codes (DESIGN.md section 4; 129 and 143: SIGHUP and SIGTERM, cleaned up)."""
 
     OK = 0
     CHECK_FAILED = 1
     BAD_INPUT = 2
     INTERRUPTED = 130
+    #: 128 + the signal's number, as a shell reports a process killed by it
+    HANGUP = 129
+    TERMINATED = 143
 
 
 class GyrocalcError(Exception):

@@ -73,39 +73,19 @@ def rows_to_csv(rows, keys) -> str:
     return buf.getvalue()
 
 
-def write_atomic(path: str | Path, text: str | None = None, *, writer=None, binary: bool = False) -> None:
-    """Write a file through a temporary name in the same folder, renamed when complete.
+def write_atomic(path: str | Path, text: str | None = None, *, writer=None, binary: bool = False,
+                 option: str = "-o", inputs=()) -> list[str]:
+    """Write an output file safely: atomically, through symlinks, keeping its mode.
 
     Give either ``text`` or ``writer``, a callable taking the open file (text, or
     bytes when ``binary``). On any exception (including KeyboardInterrupt) the
-    temporary file is removed and the target is left untouched.
+    temporary file is removed and the target is left untouched. The rules (devices,
+    fifos, hard links, the input file ``inputs``, leftover ``.part`` files) are those
+    of :mod:`gyrocalc._io`; returns its notes on leftovers removed.
     """
-    import tempfile
+    from ._io import write_atomic as _write
 
-    from .errors import GyrocalcError
-
-    path = Path(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
-    except OSError as exc:
-        raise GyrocalcError(f"{path}: cannot write here: {exc.strerror}") from None
-    try:
-        with (os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")) as fh:
-            if writer is not None:
-                writer(fh)
-            else:
-                fh.write(text)
-        # mkstemp creates the file 0600; give it the permissions a plain open() would
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    return _write(path, text, writer=writer, binary=binary, option=option, inputs=inputs)
 
 
 def fmt_db(x, digits=1) -> str:
@@ -381,11 +361,11 @@ def _axis_label(axis, spec) -> str:
     return f"{axis.key} [{unit}]" if unit else axis.key
 
 
-def plot_sweep(sw, path) -> None:
+def plot_sweep(sw, path, fh=None) -> None:
     """Draw ADC bits (top) and input-stage sensitivity (bottom) against the first swept key,
     one curve per value of the second (at most 8, evenly picked), the other keys at their
     first value; infeasible points are marked ✗ along the top of the bits panel. Written
-    atomically."""
+    atomically, or into the open binary file ``fh`` (the format from ``path``'s suffix)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -484,8 +464,11 @@ def plot_sweep(sw, path) -> None:
     title = f"{Path(sw.source).name}: ADC bits and sensitivity" + (f" ({note})" if note and sw.mode == "grid" else "")
     ax1.set_title(title, fontsize=10)
     try:
-        write_atomic(path, writer=lambda fh: fig.savefig(fh, dpi=130, format=Path(path).suffix.lstrip(".").lower()),
-                     binary=True)
+        save = lambda f: fig.savefig(f, dpi=130, format=Path(path).suffix.lstrip(".").lower())  # noqa: E731
+        if fh is not None:
+            save(fh)
+        else:
+            write_atomic(path, writer=save, binary=True, option="--plot")
     finally:
         plt.close(fig)
 

@@ -200,3 +200,245 @@ def test_quantities_beyond_float_range(quantity, message):
 def test_range_limits_refuse_before_allocating(override, message):
     r = run("solve", BASELINE, "--set", override)
     one_line_error(r, message)
+
+
+# ---------------------------------------------------------------------------------------
+# 3. safe output
+
+
+def _csv(tmp_path, name="s.yaml"):
+    p = tmp_path / name
+    p.write_text(Path(SWEEP).read_text())
+    return p
+
+
+def test_output_through_a_symlink_writes_its_target(tmp_path):
+    sw = _csv(tmp_path)
+    real = tmp_path / "data" / "rows.csv"
+    real.parent.mkdir()
+    real.write_text("old\n")
+    link = tmp_path / "link.csv"
+    link.symlink_to(real)
+    r = run("sweep", sw, "-o", link)
+    assert r.exit_code == 0, r.stderr
+    assert link.is_symlink() and os.readlink(link) == str(real)
+    assert real.read_text().startswith("noise_floor_db,correlation,")
+    assert not list(tmp_path.rglob("*.part"))
+    dangling = tmp_path / "dangling.csv"
+    dangling.symlink_to(tmp_path / "data" / "new.csv")
+    assert run("sweep", sw, "-o", dangling).exit_code == 0
+    assert dangling.is_symlink() and (tmp_path / "data" / "new.csv").read_text().startswith("noise_floor_db")
+
+
+def test_output_keeps_mode_and_hard_links(tmp_path):
+    sw = _csv(tmp_path)
+    out = tmp_path / "rows.csv"
+    out.write_text("old\n")
+    out.chmod(0o600)
+    twin = tmp_path / "twin.csv"
+    os.link(out, twin)
+    r = run("sweep", sw, "-o", out)
+    assert r.exit_code == 0, r.stderr
+    assert (out.stat().st_mode & 0o777) == 0o600
+    assert os.path.samefile(out, twin) and twin.read_text() == out.read_text() != "old\n"
+    single = tmp_path / "single.csv"
+    single.write_text("old\n")
+    single.chmod(0o640)
+    assert run("solve", BASELINE, "--format", "csv", "-o", single).exit_code == 0
+    assert (single.stat().st_mode & 0o777) == 0o640 and single.read_text().startswith("noise_floor_db")
+
+
+def test_output_refuses_the_input_file(tmp_path):
+    sw = _csv(tmp_path)
+    before = sw.read_text()
+    one_line_error(run("sweep", sw, "-o", sw), f"-o {sw}: is the input file")
+    link = tmp_path / "alias.yaml"
+    link.symlink_to(sw)
+    one_line_error(run("sweep", sw, "--plot", tmp_path / "x.png", "-o", link), "is the input file")
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(Path(BASELINE).read_text())
+    one_line_error(run("solve", spec, "--format", "csv", "-o", spec), "is the input file")
+    design = tmp_path / "d.yaml"
+    design.write_text(Path(DESIGN_PASS).read_text())
+    one_line_error(run("check", design, "--junit-xml", design), "--junit-xml", "is the input file")
+    assert sw.read_text() == before and spec.read_text() == Path(BASELINE).read_text()
+    assert design.read_text() == Path(DESIGN_PASS).read_text()
+
+
+def test_output_to_a_fifo_is_written_not_replaced(tmp_path):
+    import threading
+
+    fifo = tmp_path / "rows.fifo"
+    os.mkfifo(fifo)
+    got = []
+    def read():
+        with open(fifo) as fh:
+            got.append(fh.read())
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    try:
+        r = gyrocalc("sweep", SWEEP, "-o", fifo, timeout=60)
+    finally:
+        if reader.is_alive():  # unblock the reader if the writer never opened the fifo
+            with open(fifo, "w"):
+                pass
+        reader.join(10)
+    assert r.returncode == 0, r.stderr
+    assert got and got[0].startswith("noise_floor_db,correlation,")
+    import stat
+
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+def test_output_to_devices(tmp_path):
+    import stat
+
+    before = os.stat("/dev/null")
+    r = gyrocalc("solve", BASELINE, "--format", "csv", "-o", "/dev/null")
+    assert r.returncode == 0, r.stderr
+    after = os.stat("/dev/null")
+    assert stat.S_ISCHR(after.st_mode) and after.st_ino == before.st_ino
+    r = gyrocalc("solve", BASELINE, "--format", "csv", "-o", "/dev/stdout")
+    assert r.returncode == 0 and r.stdout.startswith("noise_floor_db,")
+    r = run("solve", BASELINE, "-o", tmp_path)  # click's usage error
+    assert r.exit_code == 2 and "is a directory" in r.stderr
+    one_line_error(run("sweep", SWEEP, "-o", tmp_path / "nope" / "x.csv"), "no such folder")
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")
+def test_full_disk_is_one_line_exit_2(tmp_path):
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "gyrocalc", "solve", BASELINE], env=ENV, stdout=full,
+                           stderr=subprocess.PIPE, text=True, timeout=60)
+    one_line_error(r, "error: cannot write the output: No space left on device")
+    one_line_error(gyrocalc("solve", BASELINE, "--format", "csv", "-o", "/dev/full"),
+                   "error: -o /dev/full: cannot write: No space left on device")
+    # rows and plot commit together: the plot fails, so the rows are not written either
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "rows.csv"
+    png = tmp_path / "bits.png"
+    png.symlink_to("/dev/full")  # a plot name that is a full disk
+    r = gyrocalc("sweep", SWEEP, "-o", out, "--plot", png, timeout=120)
+    assert r.stderr == f"error: --plot {png}: cannot write: No space left on device\n"
+    assert r.returncode == 2 and not out.exists() and not list(tmp_path.glob("*.part"))
+
+
+class _FullStream:
+    """A text stream on a full disk: every write fails with ENOSPC."""
+
+    encoding = "utf-8"
+
+    def write(self, text):
+        import errno
+
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def flush(self):
+        pass
+
+    def isatty(self):
+        return False
+
+
+@pytest.mark.parametrize("args", [["solve", BASELINE], ["solve", BASELINE, "--format", "json"],
+                                  ["sweep", SWEEP], ["check", DESIGN_PASS], ["schema"]])
+def test_enospc_on_stdout_via_a_fake_stream(monkeypatch, capsys, args):
+    monkeypatch.setattr(sys, "stdout", _FullStream())
+    code = main.main(args, standalone_mode=False)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err == "error: cannot write the output: No space left on device\n", err
+
+
+def test_plot_failure_writes_no_rows(tmp_path, monkeypatch):
+    from gyrocalc import report
+    from gyrocalc.errors import GyrocalcError
+
+    pytest.importorskip("matplotlib")
+
+    def broken(sw, path, fh=None):
+        fh.write(b"partial")
+        raise GyrocalcError("--plot: the plot failed")
+
+    monkeypatch.setattr(report, "plot_sweep", broken)
+    out, png = tmp_path / "rows.csv", tmp_path / "bits.png"
+    out.write_text("previous\n")
+    r = run("sweep", SWEEP, "-o", out, "--plot", png)
+    one_line_error(r, "the plot failed")
+    assert out.read_text() == "previous\n" and not png.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rows.csv"]
+
+
+def _big_sweep(tmp_path):
+    p = tmp_path / "big.yaml"
+    p.write_text(Path(SWEEP).read_text().replace(
+        "noise_floor: {from: -92 dB, to: -116 dB, step: 0.5 dB}",
+        "noise_floor: {from: -92 dB, to: -116 dB, num: 1000000}").replace(
+        "correlation: [0, 0.3, 0.6, 0.9]", "correlation: {from: 0, to: 0.9, num: 100}"))
+    return p
+
+
+def _start_and_wait_for_part(tmp_path, out):
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "gyrocalc", "sweep", _big_sweep(tmp_path), "-o", out],
+                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for _ in range(600):  # until the first chunk is on disk (a hang guard, not a timing)
+        parts = list(tmp_path.glob(".rows.csv.*.part"))
+        if parts and parts[0].stat().st_size > 0:
+            return proc, parts
+        if proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    proc.kill()
+    raise AssertionError(f"no .part file appeared: {proc.communicate()}")
+
+
+@pytest.mark.parametrize("signame,status", [("SIGTERM", 143), ("SIGHUP", 129), ("SIGINT", 130)])
+def test_signal_mid_sweep_cleans_up(tmp_path, signame, status):
+    import signal
+
+    out = tmp_path / "rows.csv"
+    proc, _ = _start_and_wait_for_part(tmp_path, out)
+    proc.send_signal(getattr(signal, signame))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err
+    assert err == ("interrupted\n" if signame == "SIGINT" else f"terminated by {signame}\n"), err
+    assert not out.exists() and not list(tmp_path.glob("*.part"))
+
+
+def test_leftover_part_of_a_killed_run_is_removed_and_reported(tmp_path):
+    out = tmp_path / "rows.csv"
+    proc, parts = _start_and_wait_for_part(tmp_path, out)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert parts[0].exists()  # SIGKILL cannot be caught
+    r = run("sweep", SWEEP, "-o", out)
+    assert r.exit_code == 0
+    assert f"note: removed {parts[0]}, left by an interrupted run" in r.stderr
+    assert not list(tmp_path.glob("*.part")) and out.read_text().startswith("noise_floor_db")
+
+
+# ---------------------------------------------------------------------------------------
+# 5. exit codes: a closed pipe is not a failed check
+
+
+@pytest.mark.parametrize("args,status", [
+    (["solve", BASELINE], 0), (["solve", BASELINE, "--format", "json"], 0), (["solve", BASELINE, "--format", "csv"], 0),
+    (["solve", BASELINE, "--format", "yaml"], 0), (["sweep", SWEEP], 0), (["sweep", SWEEP, "--format", "jsonl"], 0),
+    (["check", DESIGN_PASS], 0), (["check", DESIGN_PASS, "--format", "json"], 0),
+    (["check", str(CONFIGS / "design-fail.yaml")], 1), (["schema"], 0),
+    (["error", "--u1", "1 V", "--u2", "1 V", "--sigma", "1 mV", "--method", "linear"], 0),
+    (["simulate", BASELINE, "--angles", "8", "--trials", "10"], 0),
+])
+def test_closed_pipe_exits_with_the_commands_status(args, status):
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first byte: every write is EPIPE
+    try:
+        r = subprocess.run([sys.executable, "-m", "gyrocalc", *args], env=ENV, stdout=write_end,
+                           stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert r.returncode == status, r.stderr
+    assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr

@@ -1,0 +1,264 @@
+"""Safe output files: atomic, through symlinks, keeping modes and links, never a device.
+
+Rules for an output path (``-o``, ``--plot``, ``--junit-xml``):
+
+* a regular file (or a new one) is written to a temporary ``.NAME.PID.XXXX.part`` in the
+  same folder and renamed over the target when complete: readers see the old file or
+  the new one, never a part; an existing file keeps its permission bits (and owner when
+  we may set it);
+* a symlink is written *through*: the file it points to is replaced, atomically in that
+  file's folder, and the link stays;
+* a file with several hard links is rewritten in place once the complete output has been
+  made, so that every link sees it (an atomic rename would split the links);
+* ``/dev/stdout``, ``/dev/stderr``, ``/dev/fd/N``, character devices (``/dev/null``) and
+  fifos are streams: written directly, never replaced; block devices, sockets and
+  folders are refused;
+* the input file is refused as output (``sweep s.yaml -o s.yaml`` would destroy it);
+* several outputs of one command are committed together (:class:`Outputs`): each is
+  made completely first, and when any fails none is written (streams are written as
+  they are made);
+* a ``.part`` left by a killed run (SIGKILL cannot be caught) is removed on the next
+  write to the same target when its process is gone, and reported.
+
+Write errors (ENOSPC, EIO, EACCES) become one-line :class:`~gyrocalc.errors.GyrocalcError`.
+This module prints nothing; :attr:`Outputs.notes` says what was cleaned up.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import stat
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import GyrocalcError
+
+__all__ = ["OutputTarget", "resolve_output", "Outputs", "write_atomic", "stale_parts"]
+
+_STREAM_PREFIXES = ("/dev/stdout", "/dev/stderr", "/dev/fd/", "/proc/self/fd/")
+
+
+@dataclass(frozen=True)
+class OutputTarget:
+    """Where an output goes.
+
+    Attributes
+    ----------
+    given : str
+        The path as given (for messages).
+    path : Path
+        The file to write: ``given`` with symlinks resolved.
+    kind : str
+        ``file`` (an existing regular file), ``new`` (no file yet) or ``stream``
+        (written directly: standard streams, character devices, fifos).
+    mode : int or None
+        Permission bits of an existing file.
+    """
+
+    given: str
+    path: Path
+    kind: str
+    mode: int | None = None
+    uid: int | None = None
+    gid: int | None = None
+    links: int = 1
+    option: str = "-o"
+
+    def fail(self, why: str) -> GyrocalcError:
+        return GyrocalcError(f"{self.option} {self.given}: {why}")
+
+
+def resolve_output(path, option: str = "-o", inputs=()) -> OutputTarget:
+    """Check an output path before any work and say how it will be written.
+
+    Raises
+    ------
+    GyrocalcError
+        For a folder, a block device or socket, a missing folder, or an input file.
+    """
+    given = str(path)
+    if given.startswith(_STREAM_PREFIXES) or given == "/dev/null":
+        return OutputTarget(given, Path(given), "stream", option=option)
+    real = Path(os.path.realpath(given))
+    try:
+        st = os.stat(real)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise GyrocalcError(f"{option} {given}: {exc.strerror}") from None
+    if st is None:
+        if not real.parent.is_dir():
+            raise GyrocalcError(f"{option} {given}: no such folder {str(Path(given).parent)!r}")
+        return OutputTarget(given, real, "new", option=option)
+    if stat.S_ISDIR(st.st_mode):
+        raise GyrocalcError(f"{option} {given}: is a directory, expected a file name")
+    for inp in inputs:
+        if inp is None or str(inp) == "-":
+            continue
+        try:
+            same = os.path.samefile(real, inp)
+        except OSError:
+            same = False
+        if same:
+            raise GyrocalcError(f"{option} {given}: is the input file {inp}; write the output to another file")
+    if stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode):
+        return OutputTarget(given, real, "stream", option=option)
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a block device" if stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) \
+            else "not a regular file"
+        raise GyrocalcError(f"{option} {given}: is {kind}; output goes to regular files, fifos and character "
+                            "devices such as /dev/null")
+    return OutputTarget(given, real, "file", stat.S_IMODE(st.st_mode), st.st_uid, st.st_gid, st.st_nlink,
+                        option=option)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def stale_parts(path: Path) -> list[Path]:
+    """Temporary ``.part`` files of ``path`` whose writing process is gone."""
+    out = []
+    prefix = f".{path.name}."
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return out
+    for e in entries:
+        name = e.name
+        if not (name.startswith(prefix) and name.endswith(".part")):
+            continue
+        pid_text = name[len(prefix):].split(".", 1)[0]
+        if pid_text.isdigit() and int(pid_text) != os.getpid() and not _pid_alive(int(pid_text)):
+            out.append(Path(e.path))
+    return out
+
+
+@dataclass
+class _Staged:
+    target: OutputTarget
+    tmp: str
+
+
+@dataclass
+class Outputs:
+    """Outputs of one command, committed together.
+
+    Use as a context manager: :meth:`write` makes each output completely (in a
+    temporary file), leaving the return commits them all, an exception removes them
+    all and leaves every target as it was::
+
+        with Outputs() as out:
+            out.write(resolve_output("rows.csv"), writer)
+            out.write(resolve_output("bits.png", "--plot"), plot_writer, binary=True)
+    """
+
+    notes: list = field(default_factory=list)
+    _staged: list = field(default_factory=list)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.commit()
+        else:
+            self.abort()
+        return False
+
+    def write(self, target: OutputTarget, writer, *, binary: bool = False) -> None:
+        """Make ``target``'s content with ``writer(fh)`` in a temporary file."""
+        if target.kind == "stream":  # written directly: a stream cannot be replaced or staged
+            try:
+                with open(target.path, "wb" if binary else "w", encoding=None if binary else "utf-8",
+                          newline=None if binary else "") as fh:
+                    writer(fh)
+            except OSError as exc:
+                raise target.fail(f"cannot write: {exc.strerror or exc}") from None
+            return
+        folder = target.path.parent
+        prefix = f".{target.path.name}.{os.getpid()}."
+        for old in stale_parts(target.path):
+            try:
+                old.unlink()
+                self.notes.append(f"removed {old}, left by an interrupted run")
+            except OSError as exc:
+                self.notes.append(f"{old} is left by an interrupted run and cannot be removed: {exc.strerror}")
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=".part", dir=folder)
+        except OSError as exc:
+            raise target.fail(f"cannot write here: {exc.strerror}") from None
+        self._staged.append(_Staged(target, tmp))
+        try:
+            with (os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")) as fh:
+                writer(fh)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            self.abort()
+            raise target.fail(f"cannot write: {exc.strerror or exc}") from None
+
+    def commit(self) -> None:
+        """Put every staged output in place (each by one rename)."""
+        try:
+            for s in self._staged:
+                self._commit_one(s)
+        except OSError as exc:
+            self.abort()
+            raise s.target.fail(f"cannot write: {exc.strerror or exc}") from None
+        self._staged.clear()
+
+    def _commit_one(self, s: _Staged) -> None:
+        t = s.target
+        if t.links > 1:
+            # a file with several links is rewritten in place, so that all of them see
+            # the new content (the complete output exists before the target is touched)
+            with open(s.tmp, "rb") as src, open(t.path, "r+b") as dst:
+                dst.truncate(0)
+                shutil.copyfileobj(src, dst, 1 << 20)
+                dst.flush()
+                os.fsync(dst.fileno())
+            os.unlink(s.tmp)
+            return
+        if t.mode is not None:
+            os.chmod(s.tmp, t.mode)
+            if (t.uid, t.gid) != (os.getuid(), os.getgid()):
+                try:
+                    os.chown(s.tmp, t.uid, t.gid)
+                except OSError:
+                    pass  # not ours to give away: the new file is ours, with the old mode
+        else:
+            # mkstemp creates the file 0600; give it the permissions a plain open() would
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(s.tmp, 0o666 & ~umask)
+        os.replace(s.tmp, t.path)
+
+    def abort(self) -> None:
+        """Remove every staged temporary file; the targets are untouched."""
+        for s in self._staged:
+            try:
+                os.unlink(s.tmp)
+            except FileNotFoundError:
+                pass
+        self._staged.clear()
+
+
+def write_atomic(path, text: str | None = None, *, writer=None, binary: bool = False, option: str = "-o",
+                 inputs=()) -> list[str]:
+    """Write one output file safely (see the module's rules); returns notes on cleanup."""
+    target = resolve_output(path, option, inputs)
+    if writer is None:
+        def writer(fh):
+            fh.write(text)
+    with Outputs() as out:
+        out.write(target, writer, binary=binary)
+    return out.notes
