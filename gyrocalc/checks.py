@@ -221,9 +221,13 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
 
 def load_design(path: str | Path, overrides=()) -> tuple[Spec, Design]:
     """Load and validate a design file (``--set`` overrides may target ``design.*`` too)."""
+    from .sanity import validate_design
+
     data, where = load_document(path)
     data = apply_overrides(data, where, overrides)
-    return design_from_mapping(data, where)
+    spec, design = design_from_mapping(data, where)
+    validate_design(spec, design, data, where)
+    return spec, design
 
 
 def _analog_noise(spec: Spec, design: Design) -> float:

@@ -369,6 +369,9 @@ def solve(spec_file, overrides, method, fmt, output, **flags):
 
         _emit(rows_to_csv(sol.as_dict()["cases"], CASE_KEYS), output)
     _warn(sol.warnings)
+    from .sanity import solve_warnings
+
+    _warn(solve_warnings(sol))
     return ExitStatus.OK
 
 
@@ -418,7 +421,7 @@ def _is_bare(text: str) -> bool:
 @click.option("--sigma2", help="Noise standard deviation on U2 (default: --sigma).")
 @click.option("-r", "--correlation", type=float, default=0.0, show_default=True, help="Noise correlation r.")
 @click.option("--method", type=click.Choice(_ERROR_METHODS + ("all",)), default="all", show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True, help="Monte Carlo seed.")
+@click.option("--seed", type=click.IntRange(0, None), default=0, show_default=True, help="Monte Carlo seed.")
 @click.option("--digits", type=click.IntRange(1, 6), default=2, show_default=True,
               help="Monte Carlo: significant digits for adaptive stopping (JCGM 101 7.9).")
 @click.option("--trials", type=click.IntRange(2, None), help="Monte Carlo: a fixed number of trials instead.")
@@ -454,6 +457,9 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
             raise SpecError(f"must be positive, got {v:g}", file=flag)
     if not -1 < correlation < 1:
         raise SpecError(f"must satisfy -1 < r < 1, got {correlation:g}", file="--correlation")
+    from .sanity import check_error_inputs
+
+    check_error_inputs(a if amplitude is not None else None, v1, v2, (("--sigma", s1), ("--sigma2", s2)))
 
     from .errormodel import angle_error
 
@@ -507,7 +513,7 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
               help="Number of amplitudes from A_min to A_max (log-spaced).")
 @click.option("--trials", type=click.IntRange(2, None), default=2000, show_default=True,
               help="Independent estimates per (amplitude, angle).")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(0, None), default=0, show_default=True)
 @click.option("--format", "fmt", type=click.Choice(["table", "json", "yaml"]), default="table", show_default=True)
 def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, trials, seed, fmt):
     """Simulate the read-out: carriers, noise, N-bit quantiser, coherent demodulation, atan2.
@@ -525,8 +531,15 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
 
     if noise_floor:
         _quantity("--noise-floor", noise_floor, "level")  # a bad value is the flag's error, not --set's
-    spec, source, _, _ = _load(spec_file, overrides, {"noise_floor": (noise_floor,) if noise_floor else ()},
-                               query=False)
+    spec, source, _, where = _load(spec_file, overrides, {"noise_floor": (noise_floor,) if noise_floor else ()},
+                                   query=False)
+    from .limits import check_simulation
+    from .sanity import check_enob_loss
+
+    check_simulation(points=(1 if spec.amplitude.min == spec.amplitude.max else amplitudes) * angles, trials=trials,
+                     samples_per_estimate=spec.adc.samples_per_estimate, where=where)
+    if adc_bits is not None:
+        check_enob_loss(spec.adc.enob_loss, adc_bits, file="--adc-bits", key="")
     nf = spec.noise_floor[0]
     if adc_bits is None:
         # the bits `solve` asks for; without --noise-floor, at the spec's first reachable floor

@@ -59,13 +59,14 @@ MAX_SIM_POINTS = 1_000_000
 MAX_SIM_SAMPLES_PER_ESTIMATE = 2**20
 
 #: simulate: total samples per channel, points x trials x M. The simulation runs at
-#: ~30-60 million samples per channel per second on one core (measured in this tree's
-#: tests on a 2-core CI runner), so 2e9 is about a minute at most.
-MAX_SIM_SAMPLES = 2_000_000_000
+#: about 14 million samples per channel per second (measured: 10 amplitudes x 1000
+#: angles x 10^4 trials = 10^8 samples in 7 s on the 2-core machine this was written
+#: on), so the limit is about 35 s of work.
+MAX_SIM_SAMPLES = 500_000_000
 
 
 def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
-                     knobs: str = "--amplitudes x --angles") -> None:
+                     knobs: str = "--amplitudes x --angles", where=None) -> None:
     """Refuse a simulation beyond the limits, naming the limit and the knobs.
 
     Raises
@@ -76,9 +77,10 @@ def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
         :data:`MAX_SIM_SAMPLES`.
     """
     if samples_per_estimate > MAX_SIM_SAMPLES_PER_ESTIMATE:
+        file, line = where.locate(("adc", "samples_per_estimate")) if where is not None else (None, None)
         raise SpecError(f"simulate holds the samples of one estimate in memory: at most "
                         f"{MAX_SIM_SAMPLES_PER_ESTIMATE:,} (limit MAX_SIM_SAMPLES_PER_ESTIMATE), "
-                        f"got {samples_per_estimate:,}", key="adc.samples_per_estimate",
+                        f"got {samples_per_estimate:,}", file=file, line=line, key="adc.samples_per_estimate",
                         value=samples_per_estimate)
     if points > MAX_SIM_POINTS:
         raise SpecError(f"{points:,} grid points, more than the limit of {MAX_SIM_POINTS:,} "
@@ -86,5 +88,5 @@ def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
     total = points * trials * samples_per_estimate
     if total > MAX_SIM_SAMPLES:
         raise SpecError(f"{total:.3g} samples per channel ({knobs} x --trials x adc.samples_per_estimate), "
-                        f"more than the limit of {MAX_SIM_SAMPLES:.3g} (MAX_SIM_SAMPLES, about a minute); "
+                        f"more than the limit of {MAX_SIM_SAMPLES:.3g} (MAX_SIM_SAMPLES, about half a minute); "
                         "lower one of them", file="command line")

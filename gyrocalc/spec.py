@@ -111,6 +111,29 @@ def _nonnegative_number(v: object) -> float:
     return x
 
 
+#: front-end gains beyond +-120 dB: no amplifier chain, and the products with amplitudes
+#: and noise would leave the float range (a 1e300 gain made the sensitivity 0)
+GAIN_RANGE = (1e-6, 1e6)
+#: bits no ADC has (solve warns above 32 bits): an ADC cannot lose more than it has
+MAX_ADC_BITS = 32
+
+
+def _gain(v: object) -> float:
+    x = _positive_number(v)
+    lo, hi = GAIN_RANGE
+    if not lo <= x <= hi:
+        raise UnitError(f"must be between {lo:g} and {hi:g} V/V (+-120 dB; beyond that no front end), got {v}")
+    return x
+
+
+def _enob_loss(v: object) -> float:
+    x = _nonnegative_number(v)
+    if not x < MAX_ADC_BITS:
+        raise UnitError(f"must be below {MAX_ADC_BITS} (an ADC cannot lose more bits than it has, and none has "
+                        f"more than {MAX_ADC_BITS}), got {v}")
+    return x
+
+
 def _positive_int(v: object) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise UnitError(f"expected a whole number >= 1, got {v!r}")
@@ -284,6 +307,8 @@ def _section(cls, required: bool = False):
 
 
 _ONE_SIGMA = parse_level("1 sigma")
+#: rms error of an angle drawn uniformly on (-pi, pi]: pi/sqrt(3) (its standard deviation)
+UNIFORM_ANGLE_RMS = math.pi / math.sqrt(3.0)
 
 
 # Each section is a frozen dataclass; its fields carry their checks. `_check` methods
@@ -344,8 +369,8 @@ class Adc:
 
     full_scale: float | None = _f(_positive("voltage"), "peak input [V]; default front_end.gain * amplitude.max",
                                   default=None, nullable=True, schema=_quantity("voltage", "a voltage"))
-    enob_loss: float = _f(_nonnegative_number, "bits lost to non-idealities", default=0.0,
-                          schema={"type": "number", "minimum": 0})
+    enob_loss: float = _f(_enob_loss, "bits lost to non-idealities, below 32", default=0.0,
+                          schema={"type": "number", "minimum": 0, "exclusiveMaximum": 32})
     samples_per_estimate: int = _f(_int_at_most(10**9, "samples averaged per envelope estimate"),
                                    "M samples per envelope estimate", default=1,
                                    schema={"type": "integer", "minimum": 1, "maximum": 1000000000})
@@ -355,8 +380,8 @@ class Adc:
 class FrontEnd:
     """The analog front end between pick-off and ADC."""
 
-    gain: float = _f(_positive_number, "V/V from pick-off to ADC input", default=1.0,
-                     schema={"type": "number", "exclusiveMinimum": 0})
+    gain: float = _f(_gain, "V/V from pick-off to ADC input, 1e-6 to 1e6", default=1.0,
+                     schema={"type": "number", "minimum": 1e-6, "maximum": 1e6})
     bandwidth: float | None = _f(_positive("frequency"), "noise bandwidth [Hz]; adds sensitivity as a density",
                                  default=None, nullable=True, schema=_quantity("frequency", "a bandwidth"))
 
@@ -392,6 +417,12 @@ class Spec:
         if _electrical(self.target, self.sensor) >= math.pi:
             raise KeyedValueError("target.angle_error", "the electrical target n K psi must be below 180 deg, got "
                                   f"{math.degrees(_electrical(self.target, self.sensor)):g} deg")
+        sigma = _electrical(self.target, self.sensor) / self.target.level.k
+        if sigma >= UNIFORM_ANGLE_RMS:
+            raise KeyedValueError("target.level", f"makes the 1-sigma target {math.degrees(sigma):.4g} deg, at least "
+                                  f"the error of a uniformly random angle ({math.degrees(UNIFORM_ANGLE_RMS):.4g} deg "
+                                  "rms = 180 deg/sqrt(3)): any reading meets it; raise the level or lower "
+                                  "target.angle_error", self.target.level.text)
         if self.noise_reference == "full_scale":
             for i, nf in enumerate(self.noise_floor):
                 if nf > 0:
@@ -842,6 +873,35 @@ def _did_you_mean(key: str, candidates) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
+def _dbfs_values(v, path):
+    if isinstance(v, str):
+        if v.strip().lower().endswith("dbfs"):
+            yield path, v
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            yield from _dbfs_values(x, path + (i,))
+    elif isinstance(v, dict):
+        for k in ("from", "to", "step"):
+            if k in v:
+                yield from _dbfs_values(v[k], path + (k,))
+
+
+def check_dbfs(value, noise_reference, where: SourceMap, path: tuple) -> None:
+    """A level written in dBFS must be against the full scale (noise_reference: full_scale)."""
+    try:
+        ref = _noise_reference(noise_reference)
+    except UnitError:
+        return  # the reference's own error is reported by the validation
+    if ref == "full_scale":
+        return
+    for p, v in _dbfs_values(value, path):
+        file, line = where.locate(p)
+        raise SpecError(f"is in dBFS, but noise_reference is {ref!r}: write dB (re {ref}) or set noise_reference: "
+                        f"full_scale, got {v!r}", file=file, line=line,
+                        key=".".join(str(x) if not isinstance(x, int) else f"[{x}]" for x in p).replace(".[", "["),
+                        value=v)
+
+
 def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
     """Validate a spec mapping, raising :class:`SpecError` located in the source.
 
@@ -853,6 +913,9 @@ def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
     error. A property test checks that the two agree on random and mutated specs.
     """
     where = where or SourceMap("<spec>", {(): ("<spec>", None)})
+    check_dbfs(data.get("noise_floor") if isinstance(data, dict) else None,
+               data.get("noise_reference", "full_scale") if isinstance(data, dict) else "full_scale",
+               where, ("noise_floor",))
     try:
         return _build_fast(Spec, data)
     except _NotFast:

@@ -442,3 +442,87 @@ def test_closed_pipe_exits_with_the_commands_status(args, status):
         os.close(write_end)
     assert r.returncode == status, r.stderr
     assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr
+
+
+# ---------------------------------------------------------------------------------------
+# 4. values that are not physical are refused with the reason; unbelievable results warn
+
+
+@pytest.mark.parametrize("args,message", [
+    (["solve", BASELINE, "--set", "target.level=1e-9 sigma"], "at least the error of a uniformly random angle"),
+    (["solve", BASELINE, "--set", "front_end.gain=1e300"], "front_end.gain: must be between 1e-06 and 1e+06"),
+    (["solve", BASELINE, "--set", "adc.enob_loss=40"], "adc.enob_loss: must be below 32"),
+    (["solve", BASELINE, "--set", "noise_floor=-100 dBFS", "--set", "noise_reference=1 V"],
+     "noise_floor: is in dBFS, but noise_reference is '1 V'"),
+    (["solve", BASELINE, "--set", "noise_floor=[-90 dB, -100 dBFS]", "--set", "noise_reference=max_amplitude"],
+     "noise_floor[1]: is in dBFS"),
+    (["check", DESIGN_PASS, "--set", "design.adc_bits=100"], "design.adc_bits: must be at most 32"),
+    (["check", DESIGN_PASS, "--set", "adc.enob_loss=18"], "adc.enob_loss: must be below the ADC's 18 bits"),
+    (["check", DESIGN_PASS, "--set", "design.noise_floor=-104 dBFS", "--set", "noise_reference=1 V"],
+     "design.noise_floor: is in dBFS"),
+    (["simulate", BASELINE, "--adc-bits", "16", "--set", "adc.enob_loss=16"], "--adc-bits: adc.enob_loss must be below"),
+    (["simulate", BASELINE, "--seed", "-1"], "Invalid value for '--seed'"),
+    (["error", "--amplitude", "-1 V", "--angle", "30 deg", "--sigma", "1 mV"], "--amplitude: must be positive"),
+    (["error", "--u1", "1 V", "--u2", "1 V", "--sigma", "1 mV", "--seed", "-3"], "Invalid value for '--seed'"),
+    (["error", "--amplitude", "1 V", "--angle", "30 deg", "--sigma", "1e-170 V"], "--sigma: must be at least 1e-150 V"),
+    (["error", "--amplitude", "1 V", "--angle", "30 deg", "--sigma", "1e-20 V"], "below double precision"),
+])
+def test_unphysical_values_are_refused(args, message):
+    r = run(*args)
+    assert r.exit_code == 2, r.output
+    assert message in r.stderr and "Traceback" not in r.stderr
+
+
+def test_the_design_file_line_of_a_refused_design(tmp_path):
+    p = tmp_path / "d.yaml"
+    p.write_text(Path(DESIGN_PASS).read_text().replace("adc_bits: 18", "adc_bits: 64"))
+    line = p.read_text().splitlines().index("  adc_bits: 64") + 1
+    one_line_error(run("check", p), f"error: {p}:{line}: design.adc_bits: must be at most 32 (no ADC has more bits), "
+                                    "got 64")
+
+
+def test_unbelievable_results_warn():
+    r = run("solve", BASELINE, "--set", "amplitude.min=1e-300", "--format", "json")
+    assert r.exit_code == 0
+    assert "warning: even a noiseless front end needs 1010 bits, more than any ADC (> 32)" in r.stderr
+    # a 0.2 rad target at A_min = A_max = 2 V (ADC +-2.5 V): solve's own answer is a 2-bit ADC
+    r = run("solve", BASELINE, "--set", "target.angle_error=0.2", "--set", "noise_floor=-40 dB",
+            "--set", "amplitude.min=2", "--format", "json")
+    assert r.exit_code == 0
+    import json
+
+    bits = json.loads(r.stdout)["cases"][0]["adc_bits"]
+    assert bits < 4 and f"{bits} bits is too few for the LSB/sqrt(12) quantisation model" in r.stderr
+
+
+@pytest.mark.parametrize("method", ["linear", "second-order", "exact", "crb", "crb-known-amplitude"])
+def test_tiny_noise_accepted_prints_numbers(method):
+    # 1e-12 of the amplitude: still far above double precision's resolution of an angle
+    r = run("error", "--amplitude", "1 V", "--angle", "30 deg", "--sigma", "1e-12 V", "--method", method,
+            "--format", "json")
+    assert r.exit_code == 0, r.stderr
+    assert "null" not in r.stdout and "NaN" not in r.stdout
+
+
+# ---------------------------------------------------------------------------------------
+# 2. resource bounds: refused before any allocation, naming the limit and the knob
+
+
+@pytest.mark.parametrize("args,message", [
+    (["simulate", BASELINE, "--set", "adc.samples_per_estimate=100000000"], "MAX_SIM_SAMPLES_PER_ESTIMATE"),
+    (["simulate", BASELINE, "--set", "adc.samples_per_estimate=1000000000"], "MAX_SIM_SAMPLES_PER_ESTIMATE"),
+    (["simulate", BASELINE, "--amplitudes", "1000", "--angles", "100000"], "MAX_SIM_POINTS"),
+    (["simulate", BASELINE, "--angles", "100000", "--trials", "100000"], "MAX_SIM_SAMPLES"),
+    (["simulate", BASELINE, "--set", "adc.samples_per_estimate=1000000", "--trials", "1000"], "MAX_SIM_SAMPLES"),
+    (["solve", BASELINE, "--set", "noise_floor={from: -70 dB, to: -110 dB, num: 10000000}"], "MAX_NOISE_FLOORS"),
+    (["sweep", SWEEP, "--set", "sweep.noise_floor={from: -70 dB, to: -110 dB, num: 100000000}",
+      "--set", "sweep.correlation=[0]"], "MAX_RANGE_VALUES"),
+    (["sweep", SWEEP, "--set", "sweep.amplitude.min={from: 1 mV, to: 0.1 V, num: 1000000}",
+      "--set", "sweep.channel_noise_ratio={from: 1, to: 2, num: 1000000}",
+      "--set", "sweep.front_end.gain={from: 1, to: 2, num: 1000000}"], "MAX_POINTS"),
+])
+def test_limits_refuse_instantly_in_bounded_memory(args, message):
+    # the child has 1 GB of address space: building any of these first would fail with
+    # MemoryError (a traceback) or be killed, not give the one-line error
+    r = gyrocalc(*args, timeout=60)
+    one_line_error(r, message)

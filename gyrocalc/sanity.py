@@ -1,0 +1,78 @@
+"""Refusals of inputs that are not physical, and warnings for results a designer would not believe.
+
+Kept apart from the models (budget, checks, montecarlo) so that they stay about the
+physics; the CLI calls these at the top of a command (refusals) and after it
+(warnings). Pure: raises :class:`~gyrocalc.errors.SpecError` or returns messages.
+"""
+
+from __future__ import annotations
+
+from .errors import SpecError
+from .spec import MAX_ADC_BITS, SourceMap, Spec, check_dbfs
+
+__all__ = ["MIN_TRUSTED_BITS", "solve_warnings", "validate_design", "check_enob_loss", "check_error_inputs"]
+
+#: below this many bits the LSB/sqrt(12) quantisation model (uniform, independent error)
+#: is a poor description: with 3 bits there are 8 levels over the full scale
+MIN_TRUSTED_BITS = 4
+
+#: noise below this fraction of the signal gives an angle error below double precision's
+#: resolution of an angle (eps = 2.2e-16 per rad): the results would be round-off
+MIN_NOISE_RATIO = 1e-15
+#: noise below this [V] has a variance that underflows double precision (1e-300 V^2)
+MIN_NOISE_V = 1e-150
+
+
+def solve_warnings(sol) -> list[str]:
+    """Warnings on a :class:`~gyrocalc.budget.Solution` beyond the model's own."""
+    out = []
+    bits = sol.requirements.adc_bits_noiseless_front_end
+    if bits is not None and bits > MAX_ADC_BITS:
+        out.append(f"even a noiseless front end needs {bits} bits, more than any ADC (> {MAX_ADC_BITS}): "
+                   "raise amplitude.min or the gain, lower the full scale, or relax the target")
+    for c in sol.cases:
+        if c.feasible and c.adc_bits is not None and c.adc_bits < MIN_TRUSTED_BITS:
+            out.append(f"noise floor {c.noise_floor_db:g} dB: {c.adc_bits} bits is too few for the LSB/sqrt(12) "
+                       f"quantisation model (below {MIN_TRUSTED_BITS} bits); check the design with "
+                       "`gyrocalc simulate`")
+    return out
+
+
+def check_enob_loss(enob_loss: float, adc_bits: int, *, file: str, line: int | None = None,
+                    key: str = "adc.enob_loss") -> None:
+    """An ADC cannot lose as many bits as it has."""
+    if enob_loss >= adc_bits:
+        raise SpecError(f"adc.enob_loss must be below the ADC's {adc_bits} bits (it cannot lose all of them), got "
+                        f"{enob_loss:g}" if not key else f"must be below the ADC's {adc_bits} bits (it cannot lose "
+                        f"all of them), got {enob_loss:g}", file=file, line=line, key=key or None, value=enob_loss)
+
+
+def validate_design(spec: Spec, design, data: dict, where: SourceMap) -> None:
+    """Refuse a design no converter has: more than 32 bits, enob_loss >= bits, dBFS
+    against a noise reference other than the full scale."""
+    if design.adc_bits > MAX_ADC_BITS:
+        file, line = where.locate(("design", "adc_bits"))
+        raise SpecError(f"must be at most {MAX_ADC_BITS} (no ADC has more bits), got {design.adc_bits}",
+                        file=file, line=line, key="design.adc_bits", value=design.adc_bits)
+    file, line = where.locate(("adc", "enob_loss"))
+    check_enob_loss(spec.adc.enob_loss, design.adc_bits, file=file, line=line)
+    block = data.get("design") if isinstance(data, dict) else None
+    if isinstance(block, dict) and "noise_floor" in block:
+        check_dbfs(block["noise_floor"], data.get("noise_reference", "full_scale"), where, ("design", "noise_floor"))
+
+
+def check_error_inputs(amplitude_v: float | None, u1: float, u2: float, sigmas) -> None:
+    """The forward query's inputs: a positive amplitude, noise the floats can carry."""
+    import math
+
+    if amplitude_v is not None and not amplitude_v > 0:
+        raise SpecError(f"must be positive (an envelope's size; the direction is --angle: add 180 deg to it), "
+                        f"got {amplitude_v:g} V", file="--amplitude")
+    a = math.hypot(u1, u2)
+    for flag, s in sigmas:
+        if s < MIN_NOISE_V:
+            raise SpecError(f"must be at least {MIN_NOISE_V:g} V (its square underflows the floats), got {s:g} V",
+                            file=flag)
+        if s < MIN_NOISE_RATIO * a:
+            raise SpecError(f"is below {MIN_NOISE_RATIO:g} of the amplitude ({a:g} V): the angle error would be "
+                            f"below double precision's resolution of an angle; got {s:g} V", file=flag)
