@@ -61,7 +61,7 @@ from .spec import (
     load_document,
     validate_spec,
 )
-from .units import format_angle, format_quantity, parse_quantity
+from .units import check_level_db, format_angle, format_quantity, parse_quantity
 
 __all__ = ["Design", "CheckResult", "DesignReport", "CHECKS", "CLIP_SIGMAS", "LINEAR_TOLERANCE",
            "load_design", "check_design", "design_from_mapping"]
@@ -73,11 +73,11 @@ LINEAR_TOLERANCE = 0.01
 
 
 def _level_db(v: object) -> float:
-    return parse_quantity(v, "level")
+    return check_level_db(parse_quantity(v, "level"), v)
 
 
 def _margin_db(v: object) -> float:
-    x = parse_quantity(v, "level")
+    x = check_level_db(parse_quantity(v, "level"), v)
     if x < 0:
         raise UnitError(f"must be 0 dB or more, got {v!r}")
     return x

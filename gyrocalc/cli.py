@@ -457,8 +457,11 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
             raise SpecError(f"must be positive, got {v:g}", file=flag)
     if not -1 < correlation < 1:
         raise SpecError(f"must satisfy -1 < r < 1, got {correlation:g}", file="--correlation")
+    from .limits import check_trials
     from .sanity import check_error_inputs
 
+    check_trials("--trials", trials)
+    check_trials("--max-trials", max_trials if trials is None and method in ("mc", "all") else None)
     check_error_inputs(a if amplitude is not None else None, v1, v2, (("--sigma", s1), ("--sigma2", s2)))
 
     from .errormodel import angle_error

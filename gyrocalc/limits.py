@@ -22,7 +22,9 @@ __all__ = [
     "MAX_SIM_POINTS",
     "MAX_SIM_SAMPLES_PER_ESTIMATE",
     "MAX_SIM_SAMPLES",
+    "MAX_MC_TRIALS",
     "check_simulation",
+    "check_trials",
 ]
 
 #: a spec file is a few hundred bytes; 4 MiB holds a sweep list of ~200,000 values.
@@ -37,9 +39,10 @@ MAX_YAML_DEPTH = 32
 #: the nine-fold nesting of a "billion laughs" bomb.
 MAX_YAML_ALIASES = 100
 
-#: nodes of the document after alias expansion (a spec has ~50; a long sweep list one
-#: per value): bounds the parse's time and memory whatever the aliases do.
-MAX_YAML_NODES = 1_000_000
+#: nodes of the document after alias expansion (a spec has ~50; a sweep list written out
+#: one per value; longer axes are ranges): bounds the parse's time (~0.2 s) and memory
+#: (~50 MB) whatever the aliases do.
+MAX_YAML_NODES = 100_000
 
 #: values of one range or list ({from, to, step | num}): a tuple of 10^6 floats is
 #: ~32 MB and takes ~0.3 s to build; a sweep axis longer than that is not plottable.
@@ -63,6 +66,19 @@ MAX_SIM_SAMPLES_PER_ESTIMATE = 2**20
 #: angles x 10^4 trials = 10^8 samples in 7 s on the 2-core machine this was written
 #: on), so the limit is about 35 s of work.
 MAX_SIM_SAMPLES = 500_000_000
+
+
+#: Monte Carlo trials of `gyrocalc error` (--trials, --max-trials): the sampler draws in
+#: chunks of 2^19 (~9 MB) whatever the count, at about 15 million trials per second
+#: (measured: 10^7 trials in 0.7 s here), so the limit is about half a minute
+MAX_MC_TRIALS = 500_000_000
+
+
+def check_trials(flag: str, trials: int | None) -> None:
+    """Refuse more Monte Carlo trials than :data:`MAX_MC_TRIALS`."""
+    if trials is not None and trials > MAX_MC_TRIALS:
+        raise SpecError(f"must be at most {MAX_MC_TRIALS:,} (limit MAX_MC_TRIALS, about half a minute), "
+                        f"got {trials:,}", file=flag)
 
 
 def check_simulation(*, points: int, trials: int, samples_per_estimate: int,

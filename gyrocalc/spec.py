@@ -25,7 +25,7 @@ from typing import Any
 import yaml
 
 from .errors import SpecError, UnitError
-from .units import Level, _in_float_range, expected_text, format_quantity, parse_level, parse_quantity
+from .units import Level, _in_float_range, check_level_db, expected_text, format_quantity, parse_level, parse_quantity
 
 __all__ = [
     "Spec",
@@ -254,8 +254,16 @@ def _keyed(key: str, value: object, kind: str) -> float:
 def _noise_floors(v: object) -> tuple[float, ...]:
     from .limits import MAX_NOISE_FLOORS
 
-    return parse_range(v, "level", max_values=MAX_NOISE_FLOORS,
-                       why="limit MAX_NOISE_FLOORS: one solve case each; sweep more with `gyrocalc sweep`")
+    values = parse_range(v, "level", max_values=MAX_NOISE_FLOORS,
+                         why="limit MAX_NOISE_FLOORS: one solve case each; sweep more with `gyrocalc sweep`")
+    for i, x in enumerate(values):
+        try:
+            check_level_db(x, f"{x:g} dB")
+        except UnitError as exc:
+            if len(values) == 1:
+                raise
+            raise KeyedValueError(f"[{i}]" if isinstance(v, list) else "", str(exc), x) from None
+    return values
 
 
 def _level(v: object) -> Level:
@@ -665,6 +673,16 @@ class _Loader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
+
+    def fetch_flow_collection_start(self, TokenClass):
+        # refuse deep [ [ [ ... and { { { ... in the scanner, before its look-ahead for
+        # simple keys (quadratic in the nesting) and before the composer
+        from .limits import MAX_YAML_DEPTH
+
+        if self.flow_level >= MAX_YAML_DEPTH:
+            raise _YamlLimit(f"nested deeper than {MAX_YAML_DEPTH} levels (limit MAX_YAML_DEPTH; a spec "
+                             "is 3 levels deep)", self.get_mark())
+        super().fetch_flow_collection_start(TokenClass)
 
     def construct_yaml_int(self, node):
         text = str(node.value).replace("_", "").lstrip("+-")

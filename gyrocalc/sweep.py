@@ -43,7 +43,7 @@ from .budget import CASE_KEYS, budget_arrays, spec_arrays
 from .errors import SpecError, UnitError
 from .spec import (KeyedValueError, SourceMap, Spec, _did_you_mean, apply_overrides, load_document, parse_range,
                    range_count, validate_spec)
-from .units import format_angle, format_quantity
+from .units import MAX_LEVEL_DB, format_angle, format_quantity
 
 __all__ = [
     "SWEEPABLE",
@@ -336,6 +336,10 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
             raise fail(f"{_DOMAIN_TEXT[domain]}, got {_show(kind, arr[i])}"
                        + ("" if sub is not None or arr.size == 1 else f" (value {i + 1} of {arr.size})"),
                        key, sub)
+        if domain == "level" and not (np.abs(arr) <= MAX_LEVEL_DB).all():
+            i = int(np.argmax(np.abs(arr) > MAX_LEVEL_DB))
+            raise fail(f"a level must be within +-{MAX_LEVEL_DB:g} dB, got {arr[i]:g} dB", key,
+                       i if isinstance(raw, list) else None)
         log = isinstance(raw, dict) and raw.get("scale") == "log"
         axes.append(SweepAxis(key, column, kind, tuple(float(v) for v in arr), log))
 

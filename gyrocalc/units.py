@@ -161,6 +161,19 @@ def parse_quantity(value: object, kind: str) -> float:
     return _in_float_range(number, number * factor, value)
 
 
+#: levels in dB beyond this are amplitude ratios of 10^50 or 10^-50: no noise floor or
+#: margin, and 10^(x/20) and its square stay well inside the float range
+MAX_LEVEL_DB = 1000.0
+
+
+def check_level_db(x: float, value: object) -> float:
+    """A level [dB] within +-:data:`MAX_LEVEL_DB`."""
+    if not -MAX_LEVEL_DB <= x <= MAX_LEVEL_DB:
+        raise UnitError(f"must be within +-{MAX_LEVEL_DB:g} dB (an amplitude ratio of 10^{MAX_LEVEL_DB / 20:g}), "
+                        f"got {_describe(value)}")
+    return x
+
+
 def _in_float_range(number: float, x: float, value: object) -> float:
     """``x`` (the SI value of ``value``), refused when it overflowed, underflowed or is subnormal."""
     if not math.isfinite(x):
@@ -226,7 +239,11 @@ def parse_level(value: object) -> Level:
                 f"expected 'k sigma' (e.g. '3 sigma') or a coverage probability in (0, 1), got {value!r}"
             ) from None
     elif isinstance(value, (int, float)):
-        p = float(value)
+        try:
+            p = float(value)
+        except OverflowError:
+            raise UnitError(f"a coverage probability must be in (0, 1), got {str(value)[:12]}... "
+                            "(beyond the float range)") from None
     else:
         raise UnitError(f"expected 'k sigma' or a coverage probability in (0, 1), got {value!r}")
     if not (math.isfinite(p) and 0.0 < p < 1.0):

@@ -6,7 +6,30 @@ from hypothesis import strategies as st
 
 DELETE = "__delete__"
 
+def nest(depth: int, leaf=1):
+    """``leaf`` inside ``depth`` nested lists."""
+    v = leaf
+    for _ in range(depth):
+        v = [v]
+    return v
+
+
+#: values an adversary writes: integers beyond float range (str->int keeps to 4000 digits,
+#: below Python's 4300-digit limit; longer literals are tested on YAML text), subnormal
+#: and underflowing floats, nesting past the parser's depth limit, quantities that
+#: overflow or underflow in SI units
+HOSTILE = st.one_of(
+    st.integers(min_value=-10**400, max_value=10**400),
+    st.sampled_from([10**309, -10**309, 2**1024, 10**4000, 2**53 + 1, 10**21]),
+    st.floats(min_value=-2.2250738585072014e-308, max_value=2.2250738585072014e-308),
+    st.sampled_from([5e-324, -5e-324, 1e-310, 2.2250738585072014e-308, 1.7976931348623157e308]),
+    st.integers(1, 120).map(nest),
+    st.sampled_from(["1e-320 V", "1e400 V", "-1e-310 dB", "4e-324 V", "1e-300 nV", "1e308 kHz", "1e-9 sigma",
+                     "1e-300 sigma", "0.999999999999999999", "-100 dBFS", "1e-320 deg", "1" + "0" * 400 + " V"]),
+)
+
 VALUES = st.one_of(
+    HOSTILE,
     st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
     st.text(max_size=12),
     st.sampled_from(["1 V", "-3 dB", "3 deg", "0 V", "-1 mV", "5 mV", "5 nV/sqrt(Hz)", "100 Hz", "1 sigma",

@@ -76,6 +76,15 @@ def test_alias_bomb_is_refused_quickly_in_bounded_memory(tmp_path, command):
     one_line_error(r, f"{p}:1: the document expands to", "MAX_YAML_NODES")
 
 
+def test_alias_expansion_within_the_limit():
+    # 9^5 = 59,049 strings expand within MAX_YAML_NODES (100,000): read, then refused as
+    # what it is (an unknown key), not as a bomb
+    text = "".join([f"x0: &x0 [{', '.join(['lol'] * 9)}]\n"]
+                   + [f"x{i}: &x{i} [{', '.join([f'*x{i - 1}'] * 9)}]\n" for i in range(1, 5)])
+    data, _ = _parse(text)
+    assert len(data["x4"]) == 9 and data["x4"][8][8][8][8] == ["lol"] * 9
+
+
 def test_alias_budget_and_recursive_alias():
     text = "x: &x 1\n" + "".join(f"k{i}: *x\n" for i in range(limits.MAX_YAML_ALIASES + 1))
     with pytest.raises(SpecError, match=r"^t.yaml:\d+: more than 100 aliases"):
@@ -526,3 +535,130 @@ def test_limits_refuse_instantly_in_bounded_memory(args, message):
     # MemoryError (a traceback) or be killed, not give the one-line error
     r = gyrocalc(*args, timeout=60)
     one_line_error(r, message)
+
+
+# ---------------------------------------------------------------------------------------
+# 6. the fuzzer: mutated spec, sweep and design files as YAML text, through the API
+#    (parse, validate, solve / sweep / check); only GyrocalcError may come out, and as
+#    warnings are errors in the test run, no numpy RuntimeWarning either
+
+import copy  # noqa: E402
+
+import yaml  # noqa: E402
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from mutations import apply, key_paths, mutations  # noqa: E402
+
+BASES = {name: yaml.safe_load(Path(path).read_text())
+         for name, path in (("spec", BASELINE), ("sweep", SWEEP), ("design", DESIGN_PASS))}
+FUZZ_EXAMPLES = 5000
+
+
+def _bomb(levels: int) -> str:
+    return "".join([f"x0: &x0 [{', '.join(['lol'] * 9)}]\n"]
+                   + [f"x{i}: &x{i} [{', '.join([f'*x{i - 1}'] * 9)}]\n" for i in range(1, levels)])
+
+
+TEXT_TRANSFORMS = st.one_of(
+    st.just(("plain", None)),
+    st.tuples(st.just("merge"), st.sampled_from(["{correlation: 0.5}", "{amplitude: {min: 1 V, max: 2 V}}", "[]",
+                                                "3", "[{target: {angle_error: 1 deg}}, {correlation: -0.1}]"])),
+    st.tuples(st.just("share"), st.integers(0, 50)),   # one value aliased at another key
+    # a billion-laughs prefix: 9^levels strings; 5 levels (59,049) are within MAX_YAML_NODES
+    # and expanded, which is slow for a fuzzer (test_alias_expansion_within_the_limit has it)
+    st.tuples(st.just("bomb"), st.sampled_from([1, 2, 3, 4, 6, 7, 9])),
+    st.tuples(st.just("longint"), st.integers(300, 6000)),
+    st.tuples(st.just("deep"), st.integers(20, 2000)),
+)
+
+
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's, when there: 10x faster
+
+
+def _render(base_name, muts, transform):
+    d = apply(BASES[base_name], muts)
+    kind, arg = transform
+    if kind == "share":
+        paths = [p for p in key_paths(d)]
+        src, dst = paths[arg % len(paths)], paths[(arg * 7 + 3) % len(paths)]
+        node = d
+        for p in src[:-1]:
+            node = node[p]
+        value = node[src[-1]]
+        node = d
+        for p in dst[:-1]:
+            node = node[p]
+        if isinstance(node, dict):
+            node[dst[-1]] = value if isinstance(value, (dict, list)) else copy.deepcopy(value)
+    try:
+        text = yaml.dump(d, Dumper=_DUMPER, sort_keys=False)
+    except RecursionError:  # a shared value inside itself: not a YAML document we can write
+        text = "a: 1\n"
+    if kind == "merge":
+        text = f"<<: {arg}\n" + text
+    elif kind == "bomb":
+        text = _bomb(arg) + text
+    elif kind == "longint":
+        text = text.replace("0.2", "2" * arg, 1)
+    elif kind == "deep":
+        text = text + "extra: " + "[" * arg + "]" * arg + "\n"
+    return text
+
+
+def _through_the_api(text: str) -> None:
+    from gyrocalc.budget import solve
+    from gyrocalc.checks import check_design, design_from_mapping
+    from gyrocalc.sanity import solve_warnings, validate_design
+    from gyrocalc.spec import _parse_yaml, apply_overrides, validate_spec
+    from gyrocalc.sweep import build_sweep
+
+    data, where = _parse_yaml(text, "fuzz.yaml")
+    if not isinstance(data, dict):
+        return
+    data = apply_overrides(data, where, ())
+    if "design" in data:
+        spec, design = design_from_mapping(data, where)
+        validate_design(spec, design, data, where)
+        check_design(spec, design, source="fuzz.yaml")
+    elif "sweep" in data:
+        block = data.pop("sweep")
+        spec = validate_spec(data, where)
+        sw = build_sweep(spec, block, where, data, source="fuzz.yaml")
+        next(sw.chunks(2000))
+    else:
+        solve_warnings(solve(validate_spec(data, where)))
+
+
+FUZZ_COUNT = {"cases": 0, "refused": 0}
+#: every key path of the three bases: a mutation of a spec may add a design's key
+ALL_PATHS = sorted({p for b in BASES.values() for p in key_paths(b)})
+#: documents per generated example: hypothesis' per-example overhead (~2 ms here) is
+#: shared by a batch, so 5000 documents take seconds, not a minute
+BATCH = 10
+DOCUMENT = st.tuples(st.sampled_from(sorted(BASES)), mutations(ALL_PATHS), TEXT_TRANSFORMS)
+
+
+@settings(max_examples=FUZZ_EXAMPLES // BATCH, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(docs=st.lists(DOCUMENT, min_size=BATCH, max_size=BATCH))
+def test_fuzz_hostile_documents_raise_only_gyrocalc_errors(docs):
+    from gyrocalc.errors import GyrocalcError
+
+    for doc in docs:
+        text = _render(*doc)
+        FUZZ_COUNT["cases"] += 1
+        try:
+            _through_the_api(text)
+        except GyrocalcError as exc:
+            FUZZ_COUNT["refused"] += 1
+            assert "\n" not in str(exc), str(exc)
+
+
+def test_fuzz_ran_its_cases():
+    # runs after the fuzzer (file order); run alone, it only checks the setting
+    assert FUZZ_EXAMPLES >= 5000
+    if FUZZ_COUNT["cases"]:
+        assert FUZZ_COUNT["cases"] >= FUZZ_EXAMPLES and 0 < FUZZ_COUNT["refused"] < FUZZ_COUNT["cases"]
+        print(f"fuzzer: {FUZZ_COUNT['cases']} documents, {FUZZ_COUNT['refused']} refused with a GyrocalcError, "
+              "no other exception")
