@@ -139,8 +139,12 @@ def solution_table(sol, console) -> None:
         f"[bold]worst case[/] A_min = {format_quantity(req.worst_case_amplitude_v, 'V')} at "
         f"α = {math.degrees(req.worst_case_angle_rad):.0f} deg;  ADC ±{format_quantity(req.full_scale_v, 'V')}",
         f"[bold]allowed noise[/] {format_quantity(req.allowed_noise_v, 'V')} rms per channel at the ADC",
-        f"[bold]noise-floor limit[/] {req.noise_floor_limit_db:.1f} {ref}: no ADC meets the target above it",
-        f"[bold]noiseless front end[/] needs {req.adc_bits_noiseless_front_end} bits",
+        (f"[bold]noise-floor limit[/] {req.noise_floor_limit_db:.1f} {ref}: no ADC meets the target above it"
+         if req.noise_floor_limit_db is not None and math.isfinite(req.noise_floor_limit_db) else
+         "[bold]noise-floor limit[/] none: the allowed noise is beyond the float range relative to the reference"),
+        (f"[bold]noiseless front end[/] needs {req.adc_bits_noiseless_front_end} bits"
+         if req.adc_bits_noiseless_front_end is not None else
+         "[bold]noiseless front end[/] no finite number of bits meets the target"),
     ]
     if sol.method == "exact":
         lines.append("[bold]method[/] exact statistics, seed (3), (4): worst-case RMS error, bias included"

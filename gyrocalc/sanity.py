@@ -27,7 +27,11 @@ def solve_warnings(sol) -> list[str]:
     """Warnings on a :class:`~gyrocalc.budget.Solution` beyond the model's own."""
     out = []
     bits = sol.requirements.adc_bits_noiseless_front_end
-    if bits is not None and bits > MAX_ADC_BITS:
+    if bits is None:
+        out.append("no finite number of bits meets the target: the allowed noise is beyond the float range "
+                   "against the full scale; raise amplitude.min or the gain, lower the full scale, or relax "
+                   "the target")
+    elif bits > MAX_ADC_BITS:
         out.append(f"even a noiseless front end needs {bits} bits, more than any ADC (> {MAX_ADC_BITS}): "
                    "raise amplitude.min or the gain, lower the full scale, or relax the target")
     for c in sol.cases:

@@ -4,6 +4,7 @@ Subprocess tests run ``python -m gyrocalc`` from this tree (PYTHONPATH is the re
 root) with generous timeouts; the timeouts only catch hangs, no test asserts a time.
 """
 
+import math
 import os
 import resource
 import subprocess
@@ -469,7 +470,8 @@ def test_closed_pipe_exits_with_the_commands_status(args, status):
     (["check", DESIGN_PASS, "--set", "adc.enob_loss=18"], "adc.enob_loss: must be below the ADC's 18 bits"),
     (["check", DESIGN_PASS, "--set", "design.noise_floor=-104 dBFS", "--set", "noise_reference=1 V"],
      "design.noise_floor: is in dBFS"),
-    (["simulate", BASELINE, "--adc-bits", "16", "--set", "adc.enob_loss=16"], "--adc-bits: adc.enob_loss must be below"),
+    (["simulate", BASELINE, "--adc-bits", "16", "--set", "adc.enob_loss=16"],
+     "--adc-bits: adc.enob_loss must be below"),
     (["simulate", BASELINE, "--seed", "-1"], "Invalid value for '--seed'"),
     (["error", "--amplitude", "-1 V", "--angle", "30 deg", "--sigma", "1 mV"], "--amplitude: must be positive"),
     (["error", "--u1", "1 V", "--u2", "1 V", "--sigma", "1 mV", "--seed", "-3"], "Invalid value for '--seed'"),
@@ -620,14 +622,20 @@ def _through_the_api(text: str) -> None:
     if "design" in data:
         spec, design = design_from_mapping(data, where)
         validate_design(spec, design, data, where)
-        check_design(spec, design, source="fuzz.yaml")
+        report = check_design(spec, design, source="fuzz.yaml")
+        for c in report.checks:  # a report never shows nan or inf as a value
+            assert math.isfinite(c.value) and math.isfinite(c.limit), (c, text)
     elif "sweep" in data:
         block = data.pop("sweep")
         spec = validate_spec(data, where)
         sw = build_sweep(spec, block, where, data, source="fuzz.yaml")
         next(sw.chunks(2000))
     else:
-        solve_warnings(solve(validate_spec(data, where)))
+        sol = solve(validate_spec(data, where))
+        solve_warnings(sol)
+        for c in sol.cases:  # a number or None (no answer), never nan or inf
+            for k, v in c.__dict__.items():
+                assert not (isinstance(v, float) and not math.isfinite(v)), (k, v, text)
 
 
 FUZZ_COUNT = {"cases": 0, "refused": 0}
