@@ -493,17 +493,28 @@ def test_the_design_file_line_of_a_refused_design(tmp_path):
 
 
 def test_unbelievable_results_warn():
+    import json
+    import re
+
+    # A_min = 1e-300 V against a 2.5 V full scale: even noiseless, log2(2.5 / 1e-300) ~ 1000
+    # bits (the exact count is the model's; the warning is for anything above 32)
     r = run("solve", BASELINE, "--set", "amplitude.min=1e-300", "--format", "json")
     assert r.exit_code == 0
-    assert "warning: even a noiseless front end needs 1010 bits, more than any ADC (> 32)" in r.stderr
-    # a 0.2 rad target at A_min = A_max = 2 V (ADC +-2.5 V): solve's own answer is a 2-bit ADC
+    bits = json.loads(r.stdout)["requirements"]["adc_bits_noiseless_front_end"]
+    assert bits > 900
+    assert re.search(rf"warning: even a noiseless front end needs {bits} bits, more than any ADC \(> 32\)", r.stderr)
+    # a 0.2 rad target at A_min = A_max = 2 V, ADC +-2.5 V: the noiseless bits are about
+    # log2(2.5 / (2 x 0.2 x sqrt(12))) ~ 0.9, so solve asks for 1 to 3 bits
     r = run("solve", BASELINE, "--set", "target.angle_error=0.2", "--set", "noise_floor=-40 dB",
             "--set", "amplitude.min=2", "--format", "json")
     assert r.exit_code == 0
-    import json
-
     bits = json.loads(r.stdout)["cases"][0]["adc_bits"]
     assert bits < 4 and f"{bits} bits is too few for the LSB/sqrt(12) quantisation model" in r.stderr
+    # no finite number of bits: said in words, not "None bits" and "-inf dBFS"
+    r = run("solve", BASELINE, "--set", "adc.full_scale=1e300", "--set", "amplitude.min=1e-300")
+    assert r.exit_code == 0
+    assert "no finite number of bits meets the target" in r.stdout and "warning: no finite number" in r.stderr
+    assert not re.search(r"\bNone\b|\binf\b|\bnan\b", r.stdout), r.stdout
 
 
 @pytest.mark.parametrize("method", ["linear", "second-order", "exact", "crb", "crb-known-amplitude"])
