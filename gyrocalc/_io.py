@@ -114,6 +114,23 @@ def resolve_output(path, option: str = "-o", inputs=()) -> OutputTarget:
                         option=option)
 
 
+def _block_signals():
+    import signal
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        return None
+    sigs = {getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)}
+    return signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+
+
+def _unblock_signals(old) -> None:
+    import signal
+
+    if old is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -207,13 +224,21 @@ class Outputs:
             raise target.fail(f"cannot write: {exc.strerror or exc}") from None
 
     def commit(self) -> None:
-        """Put every staged output in place (each by one rename)."""
+        """Put every staged output in place (each by one rename).
+
+        SIGINT, SIGTERM and SIGHUP are held back while the outputs go in place, so
+        that a signal cannot leave some of them new and some old; one that arrives
+        meanwhile is delivered after.
+        """
+        blocked = _block_signals()
         try:
             for s in self._staged:
                 self._commit_one(s)
         except OSError as exc:
             self.abort()
             raise s.target.fail(f"cannot write: {exc.strerror or exc}") from None
+        finally:
+            _unblock_signals(blocked)
         self._staged.clear()
 
     def _commit_one(self, s: _Staged) -> None:

@@ -554,28 +554,39 @@ class SourceMap:
 _MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
-def _expanded_size(node, memo: dict, active: set) -> int:
+def _expanded_size(node, memo: dict, active: set, depth: int = 1) -> int:
     """Nodes of ``node`` with every alias expanded (memoised: linear in the distinct nodes).
 
-    Raises ``_YamlLimit`` on a recursive alias (a node that contains itself).
+    Raises ``_YamlLimit`` on a recursive alias (a node that contains itself) and when
+    the expanded document nests deeper than MAX_YAML_DEPTH (aliases inside aliases each
+    add their depth; the composer only sees the written depth).
     """
+    from .limits import MAX_YAML_DEPTH
+
     key = id(node)
     if key in memo:
-        return memo[key]
-    if key in active:
-        raise _YamlLimit("an alias refers to a node that contains it (a recursive structure)",
-                         node.start_mark)
-    active.add(key)
-    n = 1
-    if isinstance(node, yaml.MappingNode):
-        for knode, vnode in node.value:
-            n += _expanded_size(knode, memo, active) + _expanded_size(vnode, memo, active)
-    elif isinstance(node, yaml.SequenceNode):
-        for item in node.value:
-            n += _expanded_size(item, memo, active)
-    active.discard(key)
-    memo[key] = n
-    return n
+        size, height = memo[key]
+    else:
+        if key in active:
+            raise _YamlLimit("an alias refers to a node that contains it (a recursive structure)",
+                             node.start_mark)
+        if depth > MAX_YAML_DEPTH:
+            raise _YamlLimit(f"nested deeper than {MAX_YAML_DEPTH} levels with its aliases expanded (limit "
+                             "MAX_YAML_DEPTH)", node.start_mark)
+        active.add(key)
+        size, height = 1, 1
+        children = ([c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode)
+                    else node.value if isinstance(node, yaml.SequenceNode) else ())
+        for child in children:
+            n = _expanded_size(child, memo, active, depth + 1)
+            size += n
+            height = max(height, 1 + memo[id(child)][1])
+        active.discard(key)
+        memo[key] = (size, height)
+    if depth - 1 + height > MAX_YAML_DEPTH:
+        raise _YamlLimit(f"nested deeper than {MAX_YAML_DEPTH} levels with its aliases expanded (limit "
+                         "MAX_YAML_DEPTH)", node.start_mark)
+    return size
 
 
 def _construct(node, path, lines, file, loader):
@@ -739,7 +750,7 @@ def _compose(text: str, file: str, *, allow_empty: bool = False):
                             file=file, line=1)
         size = _expanded_size(node, {}, set())
         if size > MAX_YAML_NODES:
-            raise SpecError(f"the document expands to {size:.3g} values with its aliases, more than the limit "
+            raise SpecError(f"the document has {size:.3g} values (aliases expanded), more than the limit "
                             f"of {MAX_YAML_NODES:,} (MAX_YAML_NODES)", file=file, line=node.start_mark.line + 1)
         data = _construct(node, (), lines, file, loader)
     except _YamlLimit as exc:

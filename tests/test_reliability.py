@@ -74,7 +74,13 @@ def test_alias_bomb_is_refused_quickly_in_bounded_memory(tmp_path, command):
     p.write_text(BOMB)
     assert len(BOMB) < 600
     r = gyrocalc(command, p, timeout=60)
-    one_line_error(r, f"{p}:1: the document expands to", "MAX_YAML_NODES")
+    # nodes after expansion: the first list is 1 + 9 strings, each next one 1 + 9 x the
+    # previous; plus the document's mapping and its 9 keys
+    sizes = [10]
+    for _ in range(8):
+        sizes.append(1 + 9 * sizes[-1])
+    expected = 1 + 9 + sum(sizes)
+    one_line_error(r, f"{p}:1: the document has {expected:.3g} values (aliases expanded)", "MAX_YAML_NODES")
 
 
 def test_alias_expansion_within_the_limit():
@@ -84,6 +90,13 @@ def test_alias_expansion_within_the_limit():
                    + [f"x{i}: &x{i} [{', '.join([f'*x{i - 1}'] * 9)}]\n" for i in range(1, 5)])
     data, _ = _parse(text)
     assert len(data["x4"]) == 9 and data["x4"][8][8][8][8] == ["lol"] * 9
+
+
+def test_aliases_inside_aliases_cannot_nest_past_the_limit():
+    # each line nests the previous anchor 25 levels deeper: written depth 26, expanded 26 x 60
+    text = "".join(f"a{i}: &a{i} " + "[" * 25 + (f"*a{i - 1}" if i else "1") + "]" * 25 + "\n" for i in range(60))
+    with pytest.raises(SpecError, match="nested deeper than 32 levels with its aliases expanded"):
+        _parse(text)
 
 
 def test_alias_budget_and_recursive_alias():
