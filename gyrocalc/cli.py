@@ -669,6 +669,8 @@ def sweep(sweep_file, output, fmt, plot_file, overrides):
     from .sweep import CHUNK_SIZE, csv_header, format_chunk, load_sweep
 
     targets = [_check_output(output, "-o"), _check_output(plot_file, "--plot")]
+    if all(targets) and targets[0].kind != "stream" and targets[0].path == targets[1].path:
+        raise GyrocalcError(f"-o {output} and --plot {plot_file} are the same file; give two names")
     if plot_file:
         from pathlib import Path
 

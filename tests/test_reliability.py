@@ -284,6 +284,7 @@ def test_output_refuses_the_input_file(tmp_path):
     design = tmp_path / "d.yaml"
     design.write_text(Path(DESIGN_PASS).read_text())
     one_line_error(run("check", design, "--junit-xml", design), "--junit-xml", "is the input file")
+    one_line_error(run("sweep", sw, "-o", tmp_path / "x.png", "--plot", tmp_path / "x.png"), "are the same file")
     assert sw.read_text() == before and spec.read_text() == Path(BASELINE).read_text()
     assert design.read_text() == Path(DESIGN_PASS).read_text()
 
