@@ -553,9 +553,10 @@ def test_tiny_noise_accepted_prints_numbers(method):
     (["solve", BASELINE, "--set", "noise_floor={from: -70 dB, to: -110 dB, num: 10000000}"], "MAX_NOISE_FLOORS"),
     (["sweep", SWEEP, "--set", "sweep.noise_floor={from: -70 dB, to: -110 dB, num: 100000000}",
       "--set", "sweep.correlation=[0]"], "MAX_RANGE_VALUES"),
-    (["sweep", SWEEP, "--set", "sweep.amplitude.min={from: 1 mV, to: 0.1 V, num: 1000000}",
+    # 10^6 x 10^6 x 10^6 = 10^18 points, refused from the ranges' lengths
+    (["sweep", SWEEP, "--set", "sweep.noise_floor={from: -70 dB, to: -110 dB, num: 1000000}",
       "--set", "sweep.channel_noise_ratio={from: 1, to: 2, num: 1000000}",
-      "--set", "sweep.front_end.gain={from: 1, to: 2, num: 1000000}"], "MAX_POINTS"),
+      "--set", "sweep.correlation={from: 0, to: 0.9, num: 1000000}"], "sweep: 1e+18 points, more than the limit"),
 ])
 def test_limits_refuse_instantly_in_bounded_memory(args, message):
     # the child has 1 GB of address space: building any of these first would fail with
