@@ -170,8 +170,10 @@ class _Group(click.Group):
                 if show_tb:
                     raise exc
                 _silence_stdout()
-                where = exc.filename if exc.filename else "the output"
-                _say(f"error: cannot write {where}: {exc.strerror or exc}")
+                if exc.filename:
+                    _say(f"error: {exc.filename}: {exc.strerror or exc}")
+                else:  # a write to stdout (the only file without a name here)
+                    _say(f"error: cannot write the output: {exc.strerror or exc}")
                 code = ExitStatus.BAD_INPUT
         finally:
             _restore_signals(old_signals)

@@ -345,6 +345,11 @@ def test_full_disk_is_one_line_exit_2(tmp_path):
     png.symlink_to("/dev/full")  # a plot name that is a full disk
     r = gyrocalc("sweep", SWEEP, "-o", out, "--plot", png, timeout=120)
     assert r.stderr == f"error: --plot {png}: cannot write: No space left on device\n"
+    # three full disks at once (-o, --plot and stdout): still one line, exit 2
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "gyrocalc", "sweep", SWEEP, "-o", "/dev/full", "--plot", png],
+                           env=ENV, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
+    one_line_error(r, "error: -o /dev/full: cannot write: No space left on device")
     assert r.returncode == 2 and not out.exists() and not list(tmp_path.glob("*.part"))
 
 
