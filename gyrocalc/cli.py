@@ -479,7 +479,7 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
         if abs(lin / ex - 1) > 0.01:
             warnings.append(f"the linear model (13) is off by {100 * (lin / ex - 1):+.1f} % from the exact std "
                             "here: the noise is too large for the first-order expansion")
-    if "mc" in results and not bool((results["mc"].trials < max_trials).all()):
+    if "mc" in results and trials is None and not bool((results["mc"].trials < max_trials).all()):
         warnings.append(f"Monte Carlo hit --max-trials ({max_trials}) before reaching {digits} digits")
     data = {"inputs": {"u1_v": v1, "u2_v": v2, "amplitude_v": math.hypot(v1, v2),
                        "angle_rad": math.atan2(v1, v2), "sigma1_v": s1, "sigma2_v": s2,
