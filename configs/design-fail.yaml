@@ -2,8 +2,8 @@
 # A design that does NOT meet the baseline spec: a front end of 2 uV/sqrt(Hz)
 # input-referred over 100 Hz (20 uV rms) with a 14-bit ADC. The quantisation noise exceeds
 # the angle budget, and the analog noise is far below LSB/2, so the quantiser is not
-# dithered: `gyrocalc check configs/design-fail.yaml` exits 1 with angle_error and dither
-# failing (clipping and linear_model pass).
+# dithered: `gyrocalc check configs/design-fail.yaml` exits 1 with angle_error
+# failing (clipping and linear_model pass): the real quantiser, 1.8 times LSB/sqrt(12).
 target:
   angle_error: 0.01 deg
   level: 1 sigma

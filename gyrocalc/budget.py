@@ -288,28 +288,37 @@ def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c,
     out = {k: np.full(sig.shape, np.nan) for k in ("bits", "achieved", "n_max", "n_min", "bits_noiseless",
                                                    "dither_bits", "dither_v", "dither_achieved")}
 
-    def err(i, nn, bb, dith=0.0):
+    def err(i, nn, bb, dith=0.0, coarse=False):
         ix = (slice(None),) + (None,) * (np.ndim(nn) - 1) if np.ndim(nn) > 1 else slice(None)
         sel = lambda x: x[i][ix]  # noqa: E731
         return worst_case_rms(sel(a_min), sel(a_max), nn, sel(r), sel(c), bb, sel(fs), sel(loss), sel(m), dith,
-                              table=table)
+                              table=table, coarse=coarse)
 
     def climb(i, nn, start):
-        """Smallest bits >= start meeting the target at analog noise nn (points i)."""
-        bits = np.full(i.shape, np.nan)
-        achieved = np.full(i.shape, np.nan)
+        """Smallest bits >= start meeting the target at analog noise nn (points i).
+
+        Four candidates at a time are screened with the quick search (a lower bound:
+        a candidate it rejects is rejected), then searched fully from the smallest."""
+        bits = np.full(i.size, np.nan)
+        achieved = np.full(i.size, np.nan)
         todo = np.arange(i.size)
         base = start.copy()
         while todo.size:
             cand = base[todo][:, None] + np.arange(4.0)
-            e = err(i[todo], np.broadcast_to(nn[todo][:, None], cand.shape), cand)
-            ok = e <= sig[i[todo]][:, None] * (1.0 + _TARGET_RTOL)
-            hit = ok.any(axis=1)
-            k = np.argmax(ok, axis=1)
-            bits[todo[hit]] = cand[hit, k[hit]]
-            achieved[todo[hit]] = e[hit, k[hit]]
+            screen = err(i[todo], np.broadcast_to(nn[todo][:, None], cand.shape), cand, coarse=True)
+            maybe = screen <= sig[i[todo]][:, None] * (1.0 + _TARGET_RTOL)
+            open_ = np.ones(todo.size, dtype=bool)
+            for j in range(4):
+                k = np.flatnonzero(open_ & maybe[:, j])
+                if k.size == 0:
+                    continue
+                e = err(i[todo[k]], nn[todo[k]], cand[k, j])
+                hit = e <= sig[i[todo[k]]] * (1.0 + _TARGET_RTOL)
+                bits[todo[k[hit]]] = cand[k[hit], j]
+                achieved[todo[k[hit]]] = e[hit]
+                open_[k[hit]] = False
             base[todo] += 4.0
-            todo = todo[~hit & (base[todo] <= _MAX_BITS)]
+            todo = todo[open_ & (base[todo] <= _MAX_BITS)]
         return bits, achieved
 
     # beyond _MAX_BITS (or for inputs with no finite answer) the exact model is not
@@ -399,29 +408,34 @@ def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c,
             ia = ii[act]
             step = 2.0 * fs[ia] / np.exp2(nb[act] - loss[ia])
             dgrid = step[:, None] * _DITHER_GRID_LSB
+            # the quick search is a lower bound: where even it misses at every dither, no
+            # dither helps at these bits
             e = err(ia, np.broadcast_to(noise[ia][:, None], dgrid.shape),
-                    np.broadcast_to(nb[act][:, None], dgrid.shape), dgrid)
+                    np.broadcast_to(nb[act][:, None], dgrid.shape), dgrid, coarse=True)
             k = np.argmin(e, axis=1)
-            hopeless = e[np.arange(ia.size), k] > 1.05 * sig[ia]
+            hopeless = e[np.arange(ia.size), k] > sig[ia] * (1.0 + _TARGET_RTOL)
             if hopeless.all():
                 continue
-            # golden-section refinement of log(dither) between the neighbours of the best
-            lo_d = np.log(dgrid[np.arange(ia.size), np.maximum(k - 1, 0)])
-            hi_d = np.log(dgrid[np.arange(ia.size), np.minimum(k + 1, dgrid.shape[1] - 1)])
+            # golden-section refinement of log(dither) between the neighbours of the best,
+            # with the quick search; the result is then evaluated fully
+            rows_ = np.arange(ia.size)
+            lo_d = np.log(dgrid[rows_, np.maximum(k - 1, 0)])
+            hi_d = np.log(dgrid[rows_, np.minimum(k + 1, dgrid.shape[1] - 1)])
             gr = 0.5 * (math.sqrt(5.0) - 1.0)
-            for _ in range(12):
+            for _ in range(10):
                 x1 = hi_d - gr * (hi_d - lo_d)
                 x2 = lo_d + gr * (hi_d - lo_d)
                 e12 = err(ia, np.stack([noise[ia]] * 2, axis=1), np.stack([nb[act]] * 2, axis=1),
-                          np.exp(np.stack([x1, x2], axis=1)))
+                          np.exp(np.stack([x1, x2], axis=1)), coarse=True)
                 left = e12[:, 0] <= e12[:, 1]
                 hi_d = np.where(left, x2, hi_d)
                 lo_d = np.where(left, lo_d, x1)
-            d = np.exp(0.5 * (lo_d + hi_d))
-            e_d = err(ia, noise[ia], nb[act], d)
-            e_min = np.minimum(e_d, e[np.arange(ia.size), k])
-            d = np.where(e_d <= e[np.arange(ia.size), k], d, dgrid[np.arange(ia.size), k])
-            good = e_min <= sig[ia] * (1.0 + _TARGET_RTOL)
+            cand_d = np.stack([np.exp(0.5 * (lo_d + hi_d)), dgrid[rows_, k]], axis=1)
+            e_full = err(ia, np.stack([noise[ia]] * 2, axis=1), np.stack([nb[act]] * 2, axis=1), cand_d)
+            pick = np.argmin(e_full, axis=1)
+            d = cand_d[rows_, pick]
+            e_min = e_full[rows_, pick]
+            good = ~hopeless & (e_min <= sig[ia] * (1.0 + _TARGET_RTOL))
             pos = np.flatnonzero(act)[good]
             found[pos] = nb[act][good]
             d_best[pos] = d[good]
@@ -795,6 +809,23 @@ def _root_log(f, lo, hi):
     return float(np.exp(x))
 
 
+def _root_between(f, lo, hi):
+    """Root of f between lo (f <= 0: the design meets) and hi (f >= 0), on a log scale.
+
+    Unlike :func:`_root_log` it never leaves the bracket: with the real quantiser the
+    excess is not monotone below the design's noise (less noise dithers less).
+    """
+    from scipy.optimize import brentq
+
+    f_lo, f_hi = f(lo), f(hi)
+    if f_lo > 0:
+        return float(lo)
+    if f_hi <= 0 or not np.isfinite(hi):
+        return float(hi)
+    x = brentq(lambda t: f(np.exp(t)), np.log(lo), np.log(hi), xtol=1e-12, rtol=1e-12)
+    return float(np.exp(x))
+
+
 def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles=48):
     """Worst-case (over the angle) probability that |error| <= t, exact distribution. [-]
 
@@ -869,8 +900,9 @@ class _Exact:
         """Half-width holding the error with the target's coverage at the worst angle. [rad]"""
         f = self.factor(n, bits)
         q = self.q(bits)
-        return f * _root_log(lambda t: self.coverage - float(exact_worst_coverage(
-            t, self.a_adc, n, q, self.c, self.r)), self.target / 2, self.target * 2)
+        # the coverage grows with the half-width t: its root is the quantile
+        return f * _root_log(lambda t: float(exact_worst_coverage(t, self.a_adc, n, q, self.c, self.r))
+                             - self.coverage, self.target / 2, self.target * 2)
 
     def worst_angle(self) -> float:
         """Angle in [0, pi) of the largest exact RMS at the noise-floor limit. [rad]"""
@@ -913,7 +945,7 @@ def _exact_case(spec, case: Case, ex: _Exact) -> Case:
         bits -= 1
     while excess(n, bits) > 0:
         bits += 1
-    n_max = _root_log(lambda nn: excess(nn, bits), max(n, 1e-300), limit)
+    n_max = _root_between(lambda nn: excess(nn, bits), max(n, 1e-300), limit)
     achieved = rms(n, bits)
     if coverage is None:
         achieved_at_level = spec.target.level.k * achieved

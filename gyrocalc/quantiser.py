@@ -166,7 +166,7 @@ def _ndtr_tail(x):
     """Phi(-|x|), the smaller tail (0 at +-inf)."""
     a = np.abs(np.asarray(x, dtype=float)) / math.sqrt(2.0)
     if a.size < _SMALL:
-        return 0.5 * _ERFC(a).astype(float)
+        return 0.5 * np.asarray(_ERFC(a), dtype=float)
     with np.errstate(under="ignore", over="ignore", invalid="ignore"):
         tail = 0.5 * np.exp(-a * a) * _erfcx_nonneg(a)
     return np.where(np.isinf(a), 0.0, tail)
@@ -583,7 +583,7 @@ def is_classical(s1, s2, rho):
     return (s1 >= CLASSICAL_SIGMA_LSB) & (s2 >= CLASSICAL_SIGMA_LSB) & cross
 
 
-def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1) -> TorusWorst:
+def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1, *, coarse=False) -> TorusWorst:
     """Largest RMS angle-error coefficient over every angle and fractional position.
 
     Parameters
@@ -596,6 +596,9 @@ def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1) -> TorusWo
         Per-sample noise correlation r between the channels. [-]
     samples_per_estimate : array_like
         M of the crest scheme (the bias stays, the variance is divided by M). [-]
+    coarse : bool
+        A quick search (about a third of the grid, two refinement rounds): a lower
+        bound on ``w`` good to ~1 %, for screening candidates.
 
     Returns
     -------
@@ -628,9 +631,11 @@ def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1) -> TorusWo
         wts = None
     need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
 
+    n_uniform, n_graded, rounds = (16, 13, 2) if coarse else (_GRID_UNIFORM, _GRID_GRADED, 4)
+
     def grid(sc):
-        base = np.linspace(-0.5, 0.5, _GRID_UNIFORM, endpoint=False)
-        t = np.linspace(-7.0, 7.0, _GRID_GRADED)
+        base = np.linspace(-0.5, 0.5, n_uniform, endpoint=False)
+        t = np.linspace(-7.0, 7.0, n_graded)
         graded = 0.5 - np.minimum(sc, 0.5)[:, None] * t[None, :]
         graded = (graded + 0.5) % 1.0 - 0.5
         return np.concatenate([np.broadcast_to(base, (sc.size, base.size)), graded], axis=1)
@@ -653,13 +658,13 @@ def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1) -> TorusWo
     c1 = np.take_along_axis(p1, top // g2, axis=1).ravel()
     c2 = np.take_along_axis(p2, top % g2, axis=1).ravel()
     # local spacing: the graded grid's step near the threshold, else the uniform step
-    step1 = np.repeat(np.minimum(1.0 / _GRID_UNIFORM, 0.5 * np.minimum(s1, 0.5)), ncand)
-    step2 = np.repeat(np.minimum(1.0 / _GRID_UNIFORM, 0.5 * np.minimum(s2, 0.5)), ncand)
+    step1 = np.repeat(np.minimum(1.0 / n_uniform, 14.0 / (n_graded - 1) * np.minimum(s1, 0.5)), ncand)
+    step2 = np.repeat(np.minimum(1.0 / n_uniform, 14.0 / (n_graded - 1) * np.minimum(s2, 0.5)), ncand)
     idx = np.repeat(every, ncand)
     cand_lam = np.take_along_axis(flat, top, axis=1).ravel()
     off = np.linspace(-1.0, 1.0, 9)
     rows = np.arange(nb * ncand)
-    for _ in range(4):
+    for _ in range(rounds):
         q1 = (c1[:, None] + step1[:, None] * off + 0.5) % 1.0 - 0.5
         q2 = (c2[:, None] + step2[:, None] * off + 0.5) % 1.0 - 0.5
         lam_l, _ = evaluate(q1, q2, idx)
@@ -789,7 +794,8 @@ def torus_coefficient(s1, s2, rho, m, *, table=False):
 
 
 def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
-                   full_scale_v, enob_loss=0.0, samples_per_estimate=1, dither_v=0.0, *, table=False):
+                   full_scale_v, enob_loss=0.0, samples_per_estimate=1, dither_v=0.0, *, table=False,
+                   coarse=False):
     """Worst-case RMS angle error of the crest read-out over [A_min, A_max] and every angle.
 
     Parameters
@@ -807,6 +813,8 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     table : bool
         Interpolate the coefficient from a table (:func:`torus_coefficient`) instead of
         searching each point: for large sweeps.
+    coarse : bool
+        A quick search that gives a lower bound (within ~1 %): for screening.
 
     Returns
     -------
@@ -831,7 +839,7 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
         out = np.full(a_min.size, np.nan)
         if valid.any():
             out[valid] = worst_case_rms(*(x[valid] for x in (a_min, a_max, n, r, c, bits, fs, loss, m, d)),
-                                        table=table)
+                                        table=table, coarse=coarse)
         return out.reshape(shape)
     lsb = 2.0 * fs / np.exp2(bits - loss)
     sp = n * np.sqrt(m) / lsb                             # per-sample analog noise, channel 1 [LSB]
@@ -843,7 +851,8 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     w = classical_w(s1, s2, rho, m)
     rest = ~is_classical(s1, s2, rho)
     if np.any(rest):
-        w[rest] = torus_coefficient(s1[rest], s2[rest], rho[rest], m[rest], table=table)
+        w[rest] = (torus_worst(s1[rest], s2[rest], rho[rest], m[rest], coarse=True).w if coarse else
+                   torus_coefficient(s1[rest], s2[rest], rho[rest], m[rest], table=table))
     out = w * lsb / a_min
     cmin, cmax = quantiser_levels(bits, loss)
     u_max = a_max / lsb
@@ -862,13 +871,14 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
 
 
 def search_worst_angle(amplitude_v, *, noise_v, correlation, channel_noise_ratio=1.0, adc_bits, full_scale_v,
-                       enob_loss=0.0, samples_per_estimate=1, half_width_rad=None, max_points=200_000):
+                       enob_loss=0.0, samples_per_estimate=1, half_width_rad=None, max_points=1_000_000):
     """The angle with the largest RMS error at one amplitude, by a dense scan near the bound's.
 
     The torus bound (:func:`torus_worst`) says which fractional positions and which
     error direction alpha* are worst; near alpha* the positions sweep the torus
-    A/LSB times per radian, so a scan of +-``half_width_rad`` (default: 0.05 rad, or the
-    arc over which the positions sweep the torus 300 times if shorter) around alpha* with steps
+    A/LSB times per radian, so a scan of +-``half_width_rad`` (default: the arc over which
+    the positions sweep the torus 150 times, or 4 sqrt(LSB/A) if longer, at most pi/2)
+    around alpha* and alpha* + pi with steps
     that move each position by at most a quarter of the noise's scale (and at most
     1/80 LSB) finds an angle close to the bound when A >> LSB; the best step is refined
     by golden-section search.
@@ -897,11 +907,14 @@ def search_worst_angle(amplitude_v, *, noise_v, correlation, channel_noise_ratio
         tw_alpha, w = float(tw.alpha_rad[0]), float(tw.w[0])
     bound = w * lsb / a
     if half_width_rad is None:
-        half_width_rad = min(0.05, 300.0 * lsb / a)
+        # enough sweeps of the torus, and enough arc for the diagonal directions: near
+        # alpha = 45 or 135 deg the positions move along a diagonal whose offset changes
+        # only to second order in the angle, by (A/LSB) d^2
+        half_width_rad = min(np.pi / 2, max(150.0 * lsb / a, 4.0 * math.sqrt(lsb / a)))
     step = min(0.25 * max(min(sp, channel_noise_ratio * sp), 1e-6), 1.0 / 80) * lsb / a
     npts = int(min(max_points, 2 * half_width_rad / step + 1))
     best_a, best_r = tw_alpha, -1.0
-    for centre in (tw_alpha, tw_alpha + np.pi):
+    for centre in (tw_alpha,) if half_width_rad >= np.pi / 2 else (tw_alpha, tw_alpha + np.pi):
         grid = centre + np.linspace(-half_width_rad, half_width_rad, npts)
         for chunk in np.array_split(grid, max(1, npts // 50_000)):
             r = angle_error_quantised(a, chunk, **kw).rms_rad

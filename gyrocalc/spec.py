@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ from typing import Any
 import yaml
 
 from .errors import SpecError, UnitError
-from .units import Level, expected_text, format_quantity, parse_level, parse_quantity
+from .units import Level, _in_float_range, check_level_db, expected_text, format_quantity, parse_level, parse_quantity
 
 __all__ = [
     "Spec",
@@ -73,10 +74,13 @@ def _positive(kind: str):
 def _plain_number(v: object) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise UnitError(f"expected a number, got {v!r}")
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:
+        raise UnitError(f"is beyond the float range (about 1.8e308), got {str(v)[:12]}...") from None
     if not math.isfinite(x):
         raise UnitError(f"must be finite, got {v}")
-    return x
+    return _in_float_range(x, x, v)
 
 
 def _correlation(v: object) -> float:
@@ -107,6 +111,29 @@ def _nonnegative_number(v: object) -> float:
     return x
 
 
+#: front-end gains beyond +-120 dB: no amplifier chain, and the products with amplitudes
+#: and noise would leave the float range (a 1e300 gain made the sensitivity 0)
+GAIN_RANGE = (1e-6, 1e6)
+#: bits no ADC has (solve warns above 32 bits): an ADC cannot lose more than it has
+MAX_ADC_BITS = 32
+
+
+def _gain(v: object) -> float:
+    x = _positive_number(v)
+    lo, hi = GAIN_RANGE
+    if not lo <= x <= hi:
+        raise UnitError(f"must be between {lo:g} and {hi:g} V/V (+-120 dB; beyond that no front end), got {v}")
+    return x
+
+
+def _enob_loss(v: object) -> float:
+    x = _nonnegative_number(v)
+    if not x < MAX_ADC_BITS:
+        raise UnitError(f"must be below {MAX_ADC_BITS} (an ADC cannot lose more bits than it has, and none has "
+                        f"more than {MAX_ADC_BITS}), got {v}")
+    return x
+
+
 def _positive_int(v: object) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise UnitError(f"expected a whole number >= 1, got {v!r}")
@@ -123,14 +150,19 @@ def _int_at_most(limit: int, why: str):
     return check
 
 
-def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float, ...]:
+def parse_range(v: object, kind: str, *, allow_log: bool = False, max_values: int | None = None,
+                why: str = "limit MAX_RANGE_VALUES") -> tuple[float, ...]:
     """Expand one value, a list, or a range mapping into a tuple of SI values.
 
     A range is ``{from: X, to: Y, step: S}`` (S's sign is taken from the direction, the
     end is included when it falls on the grid) or ``{from: X, to: Y, num: N}``
     (N points, ends included), with ``scale: log`` for geometric spacing when
-    ``allow_log``. Raises :class:`KeyedValueError` or :class:`UnitError`.
+    ``allow_log``. More than ``max_values`` values (default
+    :data:`~gyrocalc.limits.MAX_RANGE_VALUES`) are refused before any is made, the
+    error naming ``why``. Raises :class:`KeyedValueError` or :class:`UnitError`.
     """
+    if max_values is None:
+        from .limits import MAX_RANGE_VALUES as max_values
     if isinstance(v, dict):
         allowed = {"from", "to", "step", "num"} | ({"scale"} if allow_log else set())
         for k in v:
@@ -151,6 +183,8 @@ def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float
             num = v["num"]
             if isinstance(num, bool) or not isinstance(num, int) or num < 1:
                 raise KeyedValueError("num", f"expected a whole number >= 1, got {num!r}", num)
+            if num > max_values:
+                raise KeyedValueError("num", f"must be at most {max_values:,} ({why}), got {num:,}", num)
             if scale == "log":
                 if not (lo > 0 and hi > 0):
                     raise KeyedValueError("from", f"a log range needs positive ends, got {v['from']!r}..{v['to']!r}")
@@ -161,14 +195,21 @@ def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float
         step = abs(_keyed("step", v["step"], kind))
         if step == 0:
             raise KeyedValueError("step", f"must be non-zero, got {v['step']!r}", v["step"])
-        n = math.floor(abs(hi - lo) / step * (1 + 1e-12) + 1e-9)
-        if n > 10_000_000:
-            raise KeyedValueError("step", f"gives {n + 1} points, more than 10^7", v["step"])
+        if step < sys.float_info.min:
+            raise KeyedValueError("step", f"is subnormal (below 2.2e-308): the range cannot be stepped, "
+                                  f"got {v['step']!r}", v["step"])
+        span = abs(hi - lo) / step
+        if not span < max_values:  # also inf (overflow of the division)
+            raise KeyedValueError("step", f"gives {span + 1:.3g} values, more than {max_values:,} ({why})",
+                                  v["step"])
+        n = math.floor(span * (1 + 1e-12) + 1e-9)
         sign = 1.0 if hi >= lo else -1.0
         return tuple(lo + sign * step * i for i in range(n + 1))
     if isinstance(v, list):
         if not v:
             raise UnitError("expected at least one value, got an empty list")
+        if len(v) > max_values:
+            raise UnitError(f"{len(v):,} values, more than {max_values:,} ({why})")
         out = []
         for i, item in enumerate(v):
             try:
@@ -179,6 +220,30 @@ def parse_range(v: object, kind: str, *, allow_log: bool = False) -> tuple[float
     return (parse_quantity(v, kind),)
 
 
+def range_count(v: object, kind: str) -> int | None:
+    """How many values :func:`parse_range` would give for ``v``, without making them.
+
+    None when that cannot be told cheaply (a malformed range: :func:`parse_range` says
+    what is wrong). Lets a caller refuse a product of ranges before building any.
+    """
+    if isinstance(v, list):
+        return len(v)
+    if not isinstance(v, dict):
+        return 1
+    num = v.get("num")
+    if isinstance(num, int) and not isinstance(num, bool) and "step" not in v:
+        return num
+    try:
+        lo, hi = parse_quantity(v["from"], kind), parse_quantity(v["to"], kind)
+        step = abs(parse_quantity(v["step"], kind))
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not step >= sys.float_info.min:
+        return None
+    span = abs(hi - lo) / step
+    return math.floor(span * (1 + 1e-12) + 1e-9) + 1 if math.isfinite(span) and span < 2**62 else 2**62
+
+
 def _keyed(key: str, value: object, kind: str) -> float:
     try:
         return parse_quantity(value, kind)
@@ -187,7 +252,18 @@ def _keyed(key: str, value: object, kind: str) -> float:
 
 
 def _noise_floors(v: object) -> tuple[float, ...]:
-    return parse_range(v, "level")
+    from .limits import MAX_NOISE_FLOORS
+
+    values = parse_range(v, "level", max_values=MAX_NOISE_FLOORS,
+                         why="limit MAX_NOISE_FLOORS: one solve case each; sweep more with `gyrocalc sweep`")
+    for i, x in enumerate(values):
+        try:
+            check_level_db(x, f"{x:g} dB")
+        except UnitError as exc:
+            if len(values) == 1:
+                raise
+            raise KeyedValueError(f"[{i}]" if isinstance(v, list) else "", str(exc), x) from None
+    return values
 
 
 def _level(v: object) -> Level:
@@ -239,6 +315,8 @@ def _section(cls, required: bool = False):
 
 
 _ONE_SIGMA = parse_level("1 sigma")
+#: rms error of an angle drawn uniformly on (-pi, pi]: pi/sqrt(3) (its standard deviation)
+UNIFORM_ANGLE_RMS = math.pi / math.sqrt(3.0)
 
 
 # Each section is a frozen dataclass; its fields carry their checks. `_check` methods
@@ -299,8 +377,8 @@ class Adc:
 
     full_scale: float | None = _f(_positive("voltage"), "peak input [V]; default front_end.gain * amplitude.max",
                                   default=None, nullable=True, schema=_quantity("voltage", "a voltage"))
-    enob_loss: float = _f(_nonnegative_number, "bits lost to non-idealities", default=0.0,
-                          schema={"type": "number", "minimum": 0})
+    enob_loss: float = _f(_enob_loss, "bits lost to non-idealities, below 32", default=0.0,
+                          schema={"type": "number", "minimum": 0, "exclusiveMaximum": 32})
     samples_per_estimate: int = _f(_int_at_most(10**9, "samples averaged per envelope estimate"),
                                    "M samples per envelope estimate", default=1,
                                    schema={"type": "integer", "minimum": 1, "maximum": 1000000000})
@@ -310,8 +388,8 @@ class Adc:
 class FrontEnd:
     """The analog front end between pick-off and ADC."""
 
-    gain: float = _f(_positive_number, "V/V from pick-off to ADC input", default=1.0,
-                     schema={"type": "number", "exclusiveMinimum": 0})
+    gain: float = _f(_gain, "V/V from pick-off to ADC input, 1e-6 to 1e6", default=1.0,
+                     schema={"type": "number", "minimum": 1e-6, "maximum": 1e6})
     bandwidth: float | None = _f(_positive("frequency"), "noise bandwidth [Hz]; adds sensitivity as a density",
                                  default=None, nullable=True, schema=_quantity("frequency", "a bandwidth"))
 
@@ -347,6 +425,12 @@ class Spec:
         if _electrical(self.target, self.sensor) >= math.pi:
             raise KeyedValueError("target.angle_error", "the electrical target n K psi must be below 180 deg, got "
                                   f"{math.degrees(_electrical(self.target, self.sensor)):g} deg")
+        sigma = _electrical(self.target, self.sensor) / self.target.level.k
+        if sigma >= UNIFORM_ANGLE_RMS:
+            raise KeyedValueError("target.level", f"makes the 1-sigma target {math.degrees(sigma):.4g} deg, at least "
+                                  f"the error of a uniformly random angle ({math.degrees(UNIFORM_ANGLE_RMS):.4g} deg "
+                                  "rms = 180 deg/sqrt(3)): any reading meets it; raise the level or lower "
+                                  "target.angle_error", self.target.level.text)
         if self.noise_reference == "full_scale":
             for i, nf in enumerate(self.noise_floor):
                 if nf > 0:
@@ -467,18 +551,85 @@ class SourceMap:
         return self.lines.get((), (self.file, None))
 
 
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+def _expanded_size(node, memo: dict, active: set, depth: int = 1) -> int:
+    """Nodes of ``node`` with every alias expanded (memoised: linear in the distinct nodes).
+
+    Raises ``_YamlLimit`` on a recursive alias (a node that contains itself) and when
+    the expanded document nests deeper than MAX_YAML_DEPTH (aliases inside aliases each
+    add their depth; the composer only sees the written depth).
+    """
+    from .limits import MAX_YAML_DEPTH
+
+    key = id(node)
+    if key in memo:
+        size, height = memo[key]
+    else:
+        if key in active:
+            raise _YamlLimit("an alias refers to a node that contains it (a recursive structure)",
+                             node.start_mark)
+        if depth > MAX_YAML_DEPTH:
+            raise _YamlLimit(f"nested deeper than {MAX_YAML_DEPTH} levels with its aliases expanded (limit "
+                             "MAX_YAML_DEPTH)", node.start_mark)
+        active.add(key)
+        size, height = 1, 1
+        children = ([c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode)
+                    else node.value if isinstance(node, yaml.SequenceNode) else ())
+        for child in children:
+            n = _expanded_size(child, memo, active, depth + 1)
+            size += n
+            height = max(height, 1 + memo[id(child)][1])
+        active.discard(key)
+        memo[key] = (size, height)
+    if depth - 1 + height > MAX_YAML_DEPTH:
+        raise _YamlLimit(f"nested deeper than {MAX_YAML_DEPTH} levels with its aliases expanded (limit "
+                         "MAX_YAML_DEPTH)", node.start_mark)
+    return size
+
+
 def _construct(node, path, lines, file, loader):
     if isinstance(node, yaml.MappingNode):
         out = {}
+        merged = []
         for knode, vnode in node.value:
+            if knode.tag == _MERGE_TAG:  # `<<: *defaults` (YAML merge key)
+                merged.append(vnode)
+        # merged mappings first (earlier ones win), then the mapping's own keys override them
+        for vnode in merged:
+            sources = vnode.value if isinstance(vnode, yaml.SequenceNode) else [vnode]
+            for src in sources:
+                if not isinstance(src, yaml.MappingNode):
+                    raise SpecError("a merge key (<<) takes a mapping or a list of mappings, got "
+                                    f"{loader.construct_object(src, deep=True)!r}", file=file,
+                                    line=src.start_mark.line + 1, key=".".join(map(str, path)) or None)
+                sub_lines: dict = {}
+                part = _construct(src, path, sub_lines, file, loader)
+                for k, v in part.items():
+                    if k not in out:
+                        out[k] = v
+                        lines.update({p: w for p, w in sub_lines.items() if p[:len(path) + 1] == path + (k,)})
+        own = set()
+        for knode, vnode in node.value:
+            if knode.tag == _MERGE_TAG:
+                continue
+            if not isinstance(knode, yaml.ScalarNode):
+                raise SpecError("a key must be a name, got a " + ("list" if isinstance(knode, yaml.SequenceNode)
+                                                                  else "mapping"), file=file,
+                                line=knode.start_mark.line + 1, key=".".join(map(str, path)) or None)
             key = loader.construct_object(knode, deep=True)
-            if isinstance(key, (list, dict)) or key is None:
+            if key is None:
                 raise SpecError(f"a key must be a name, got {key!r}", file=file,
                                 line=knode.start_mark.line + 1, key=".".join(map(str, path)) or None)
             key = str(key)
-            if key in out:
+            if key in own:
                 raise SpecError("duplicate key", file=file, line=knode.start_mark.line + 1,
                                 key=".".join(map(str, path + (key,))))
+            own.add(key)
+            if key in out:  # overrides a merged key: forget the merged key's lines
+                for p in [p for p in lines if p[:len(path) + 1] == path + (key,)]:
+                    del lines[p]
             lines[path + (key,)] = (file, knode.start_mark.line + 1)
             out[key] = _construct(vnode, path + (key,), lines, file, loader)
         return out
@@ -491,14 +642,88 @@ def _construct(node, path, lines, file, loader):
     return loader.construct_object(node, deep=True)
 
 
+class _YamlLimit(Exception):
+    """A document beyond the parse limits (depth, aliases, expanded size)."""
+
+    def __init__(self, message: str, mark):
+        super().__init__(message)
+        self.message = message
+        self.mark = mark
+
+
 class _Loader(yaml.SafeLoader):
     """YAML's safe loader, reading numbers as YAML 1.2 does: ``2e-1`` is a float.
 
     (PyYAML follows YAML 1.1, where an exponent needs a dot, ``2.0e-1``, and ``2e-1``
-    is a string.)
+    is a string.) The composer is bounded: nesting deeper than
+    :data:`~gyrocalc.limits.MAX_YAML_DEPTH` and more than
+    :data:`~gyrocalc.limits.MAX_YAML_ALIASES` alias uses are refused as they are read
+    (before Python's stack or the expansion of an alias bomb), and numbers beyond the
+    float range, or that underflow, are refused where they are written.
     """
 
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+        self._aliases = 0
 
+    def compose_node(self, parent, index):
+        from .limits import MAX_YAML_ALIASES, MAX_YAML_DEPTH
+
+        if self.check_event(yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_YAML_ALIASES:
+                raise _YamlLimit(f"more than {MAX_YAML_ALIASES} aliases (*name) in one document "
+                                 "(limit MAX_YAML_ALIASES)", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise _YamlLimit(f"nested deeper than {MAX_YAML_DEPTH} levels (limit MAX_YAML_DEPTH; a spec "
+                                 "is 3 levels deep)", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def fetch_flow_collection_start(self, TokenClass):
+        # refuse deep [ [ [ ... and { { { ... in the scanner, before its look-ahead for
+        # simple keys (quadratic in the nesting) and before the composer
+        from .limits import MAX_YAML_DEPTH
+
+        if self.flow_level >= MAX_YAML_DEPTH:
+            raise _YamlLimit(f"nested deeper than {MAX_YAML_DEPTH} levels (limit MAX_YAML_DEPTH; a spec "
+                             "is 3 levels deep)", self.get_mark())
+        super().fetch_flow_collection_start(TokenClass)
+
+    def construct_yaml_int(self, node):
+        text = str(node.value).replace("_", "").lstrip("+-")
+        if len(text) > 310 and text.isdigit():  # 1.8e308 has 309 digits; str->int is quadratic
+            raise _YamlLimit(f"the integer {node.value[:12]}... ({len(text)} digits) is beyond the float range "
+                             "(about 1.8e308)", node.start_mark)
+        value = super().construct_yaml_int(node)
+        if abs(value) > _FLOAT_MAX_INT:
+            raise _YamlLimit(f"the integer {node.value[:12]}... is beyond the float range (about 1.8e308)",
+                             node.start_mark)
+        return value
+
+    def construct_yaml_float(self, node):
+        value = super().construct_yaml_float(node)
+        text = str(node.value).lower()
+        written_inf = "inf" in text
+        if math.isinf(value) and not written_inf:
+            raise _YamlLimit(f"{node.value} is beyond the float range (about 1.8e308)", node.start_mark)
+        if value == 0.0 and re.search(r"[1-9]", text.split("e")[0]):
+            raise _YamlLimit(f"{node.value} underflows to 0 (below the smallest float, about 5e-324)",
+                             node.start_mark)
+        if value != 0.0 and abs(value) < sys.float_info.min:
+            raise _YamlLimit(f"{node.value} is subnormal (below 2.2e-308, the smallest normal float): "
+                             "it has lost precision", node.start_mark)
+        return value
+
+
+_FLOAT_MAX_INT = int(sys.float_info.max)
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+_Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
@@ -509,16 +734,27 @@ _Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
+def _compose(text: str, file: str, *, allow_empty: bool = False):
+    """Parse ``text`` into (data, lines) with every parse limit applied."""
+    from .limits import MAX_YAML_NODES
+
     lines: dict = {(): (file, 1)}
     loader = None
     try:
         loader = _Loader(text)
         node = loader.get_single_node()
         if node is None:
+            if allow_empty:
+                return None, lines
             raise SpecError("the file is empty; expected a mapping of spec keys (target, amplitude, ...)",
                             file=file, line=1)
+        size = _expanded_size(node, {}, set())
+        if size > MAX_YAML_NODES:
+            raise SpecError(f"the document has {size:.3g} values (aliases expanded), more than the limit "
+                            f"of {MAX_YAML_NODES:,} (MAX_YAML_NODES)", file=file, line=node.start_mark.line + 1)
         data = _construct(node, (), lines, file, loader)
+    except _YamlLimit as exc:
+        raise SpecError(exc.message, file=file, line=exc.mark.line + 1 if exc.mark else None) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
@@ -527,26 +763,70 @@ def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
     finally:
         if loader is not None:
             loader.dispose()
+    return data, lines
+
+
+def _parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
+    data, lines = _compose(text, file)
     return data, SourceMap(file, lines)
 
 
+def parse_value(text: str, file: str = "--set", key: str | None = None):
+    """One YAML value (a ``--set`` value) with the parse limits of a spec file.
+
+    Text that is not valid YAML is taken as a string; limits (depth, aliases, float
+    range) are errors located at ``file``.
+    """
+    try:
+        data, _ = _compose(text, file, allow_empty=True)
+    except SpecError as exc:
+        if exc.message.startswith("invalid YAML"):
+            return text
+        raise SpecError(exc.message, file=file, key=key) from None
+    return data
+
+
+STDIN = "-"
+
+
+def read_spec_text(path: str | Path) -> tuple[str, str]:
+    """The text of a spec file (``-`` for standard input) and its name for messages.
+
+    At most :data:`~gyrocalc.limits.MAX_SPEC_BYTES` are read: a bigger file is refused by
+    its size before anything is parsed.
+    """
+    from .limits import MAX_SPEC_BYTES
+
+    file = "<stdin>" if str(path) == STDIN else str(path)
+    try:
+        if str(path) == STDIN:
+            raw = sys.stdin.buffer.read(MAX_SPEC_BYTES + 1)
+        else:
+            with open(path, "rb") as fh:
+                raw = fh.read(MAX_SPEC_BYTES + 1)
+    except FileNotFoundError:
+        raise SpecError("no such file", file=file) from None
+    except IsADirectoryError:
+        raise SpecError("is a directory, expected a YAML file", file=file) from None
+    except OSError as exc:
+        raise SpecError(f"cannot read: {exc.strerror}", file=file) from None
+    if len(raw) > MAX_SPEC_BYTES:
+        raise SpecError(f"is larger than {MAX_SPEC_BYTES // 1024 // 1024} MiB (limit MAX_SPEC_BYTES); a spec is a "
+                        "few hundred bytes", file=file)
+    try:
+        return raw.decode("utf-8"), file
+    except UnicodeDecodeError:
+        raise SpecError("is not UTF-8 text, expected a YAML file", file=file) from None
+
+
 def load_document(path: str | Path | None) -> tuple[dict, SourceMap]:
-    """Read a YAML spec file (or the packaged default) into a mapping and its line map."""
+    """Read a YAML spec file (``-``: standard input; None: the packaged default) into a
+    mapping and its line map."""
     if path is None:
         text = (Path(__file__).parent / "data" / "default.yaml").read_text(encoding="utf-8")
         file = DEFAULT_SPEC
     else:
-        file = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise SpecError("no such file", file=file) from None
-        except IsADirectoryError:
-            raise SpecError("is a directory, expected a YAML file", file=file) from None
-        except UnicodeDecodeError:
-            raise SpecError("is not UTF-8 text, expected a YAML file", file=file) from None
-        except OSError as exc:
-            raise SpecError(f"cannot read: {exc.strerror}", file=file) from None
+        text, file = read_spec_text(path)
     data, where = _parse_yaml(text, file)
     if not isinstance(data, dict):
         kind = "a list" if isinstance(data, list) else f"a {type(data).__name__} ({data!r})"
@@ -566,10 +846,7 @@ def apply_overrides(data: dict, where: SourceMap, overrides: list[str] | tuple[s
             raise SpecError(f"expected key=value, got {item!r}", file="--set")
         key, text = item.split("=", 1)
         key = key.strip()
-        try:
-            value = yaml.load(text, Loader=_Loader) if text.strip() else None  # noqa: S506 (safe)
-        except yaml.YAMLError:
-            value = text
+        value = parse_value(text, "--set", key) if text.strip() else None
         parts = key.split(".")
         if not all(parts):
             raise SpecError(f"expected a dotted key such as amplitude.min, got {key!r}", file="--set")
@@ -625,6 +902,35 @@ def _did_you_mean(key: str, candidates) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
+def _dbfs_values(v, path):
+    if isinstance(v, str):
+        if v.strip().lower().endswith("dbfs"):
+            yield path, v
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            yield from _dbfs_values(x, path + (i,))
+    elif isinstance(v, dict):
+        for k in ("from", "to", "step"):
+            if k in v:
+                yield from _dbfs_values(v[k], path + (k,))
+
+
+def check_dbfs(value, noise_reference, where: SourceMap, path: tuple) -> None:
+    """A level written in dBFS must be against the full scale (noise_reference: full_scale)."""
+    try:
+        ref = _noise_reference(noise_reference)
+    except UnitError:
+        return  # the reference's own error is reported by the validation
+    if ref == "full_scale":
+        return
+    for p, v in _dbfs_values(value, path):
+        file, line = where.locate(p)
+        raise SpecError(f"is in dBFS, but noise_reference is {ref!r}: write dB (re {ref}) or set noise_reference: "
+                        f"full_scale, got {v!r}", file=file, line=line,
+                        key=".".join(str(x) if not isinstance(x, int) else f"[{x}]" for x in p).replace(".[", "["),
+                        value=v)
+
+
 def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
     """Validate a spec mapping, raising :class:`SpecError` located in the source.
 
@@ -636,6 +942,9 @@ def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
     error. A property test checks that the two agree on random and mutated specs.
     """
     where = where or SourceMap("<spec>", {(): ("<spec>", None)})
+    check_dbfs(data.get("noise_floor") if isinstance(data, dict) else None,
+               data.get("noise_reference", "full_scale") if isinstance(data, dict) else "full_scale",
+               where, ("noise_floor",))
     try:
         return _build_fast(Spec, data)
     except _NotFast:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from dataclasses import dataclass
 
 from .errors import UnitError
@@ -127,7 +128,10 @@ def parse_quantity(value: object, kind: str) -> float:
     if isinstance(value, bool) or value is None:
         raise UnitError(f"{expected_text(kind)}, got {_describe(value)}")
     if isinstance(value, (int, float)):
-        number, factor = float(value), 1.0
+        try:
+            number, factor = float(value), 1.0
+        except OverflowError:
+            raise UnitError(f"is beyond the float range (about 1.8e308), got {str(value)[:12]}...") from None
     elif isinstance(value, str):
         text = value.strip()
         if text.lower() in {"nan", "inf", "+inf", "-inf", "infinity", "-infinity"}:
@@ -151,8 +155,35 @@ def parse_quantity(value: object, kind: str) -> float:
     else:
         raise UnitError(f"{expected_text(kind)}, got {type(value).__name__} {_describe(value)}")
     if not math.isfinite(number):
+        if isinstance(value, str) and "inf" not in value.lower():
+            raise UnitError(f"is beyond the float range (about 1.8e308), got {_describe(value)}")
         raise UnitError(f"must be finite, got {_describe(value)}")
-    return number * factor
+    return _in_float_range(number, number * factor, value)
+
+
+#: levels in dB beyond this are amplitude ratios of 10^50 or 10^-50: no noise floor or
+#: margin, and 10^(x/20) and its square stay well inside the float range
+MAX_LEVEL_DB = 1000.0
+
+
+def check_level_db(x: float, value: object) -> float:
+    """A level [dB] within +-:data:`MAX_LEVEL_DB`."""
+    if not -MAX_LEVEL_DB <= x <= MAX_LEVEL_DB:
+        raise UnitError(f"must be within +-{MAX_LEVEL_DB:g} dB (an amplitude ratio of 10^{MAX_LEVEL_DB / 20:g}), "
+                        f"got {_describe(value)}")
+    return x
+
+
+def _in_float_range(number: float, x: float, value: object) -> float:
+    """``x`` (the SI value of ``value``), refused when it overflowed, underflowed or is subnormal."""
+    if not math.isfinite(x):
+        raise UnitError(f"is beyond the float range (about 1.8e308) in SI units, got {_describe(value)}")
+    written = str(value).split("e")[0].split("E")[0] if isinstance(value, str) else ""
+    if x == 0.0 and (number != 0.0 or re.search(r"[1-9]", written)):
+        raise UnitError(f"underflows to 0 (below the smallest float, about 5e-324), got {_describe(value)}")
+    if x != 0.0 and abs(x) < sys.float_info.min:
+        raise UnitError(f"is subnormal (below 2.2e-308, the smallest normal float), got {_describe(value)}")
+    return x
 
 
 @dataclass(frozen=True)
@@ -208,7 +239,11 @@ def parse_level(value: object) -> Level:
                 f"expected 'k sigma' (e.g. '3 sigma') or a coverage probability in (0, 1), got {value!r}"
             ) from None
     elif isinstance(value, (int, float)):
-        p = float(value)
+        try:
+            p = float(value)
+        except OverflowError:
+            raise UnitError(f"a coverage probability must be in (0, 1), got {str(value)[:12]}... "
+                            "(beyond the float range)") from None
     else:
         raise UnitError(f"expected 'k sigma' or a coverage probability in (0, 1), got {value!r}")
     if not (math.isfinite(p) and 0.0 < p < 1.0):

@@ -19,7 +19,7 @@ def test_benchmarks_quick(tmp_path):
     assert p.returncode == 0, p.stdout + p.stderr
     for name in ("1 linear std vs uncertainties", "2 exact mean/std vs dblquad",
                  "3 monte_carlo vs numpy draws", "4 solve (python -m gyrocalc)",
-                 "5 sweep to CSV vs numpy+savetxt"):
+                 "5 quiet sweep to CSV vs time budget", "6 exact worst case, one design point"):
         assert name in p.stdout
     assert "ratio" in p.stdout and "target" in p.stdout
     res = json.loads(out.read_text())

@@ -41,7 +41,7 @@ def test_unloadable_file_is_a_junit_error_and_the_others_are_reported(tmp_path, 
     # the loadable files still get their table
     assert f"PASS {PASS}" in r.stdout and f"FAIL {FAIL}" in r.stdout
     root = ET.parse(xml).getroot()
-    assert root.get("tests") == "9" and root.get("failures") == "2" and root.get("errors") == "1"
+    assert root.get("tests") == "7" and root.get("failures") == "1" and root.get("errors") == "1"
     suites = root.findall("testsuite")
     assert [s.get("name") for s in suites] == [str(PASS), str(bad), str(FAIL)]
     err_suite = suites[1]
@@ -52,8 +52,8 @@ def test_unloadable_file_is_a_junit_error_and_the_others_are_reported(tmp_path, 
     assert err.get("type") == "SpecError"
     assert err.get("message") == lines[0].removeprefix("error: ") == err.text
     # the other suites are as without the bad file
-    assert [len(s.findall("testcase")) for s in (suites[0], suites[2])] == [4, 4]
-    assert suites[0].find(".//error") is None and len(suites[2].findall(".//failure")) == 2
+    assert [len(s.findall("testcase")) for s in (suites[0], suites[2])] == [3, 3]
+    assert suites[0].find(".//error") is None and len(suites[2].findall(".//failure")) == 1
 
 
 def test_missing_file_only(tmp_path):

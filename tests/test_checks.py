@@ -61,11 +61,31 @@ def test_design_fail_fails_the_right_checks():
     rep = check_design(*load_design(FAIL))
     assert not rep.passed
     failed = {c.name for c in rep.checks if not c.passed}
-    assert failed == {"angle_error", "dither"}
-    d = checks_of(rep)["dither"]
-    # 2 uV/sqrt(Hz) * sqrt(100 Hz) = 20 uV; LSB/2 of 14 bits over +-2.5 V = 152.6 uV
-    assert d.value == pytest.approx(20e-6) and d.limit == pytest.approx(2.5 / 2**14)
-    assert "gyrocalc simulate" in d.message
+    assert failed == {"angle_error"}
+    a = checks_of(rep)["angle_error"]
+    # 2 uV/sqrt(Hz) * sqrt(100 Hz) = 20 uV = 0.066 LSB of 14 bits over +-2.5 V: undithered.
+    # LSB/sqrt(12) would say sqrt(q^2 + 1.2 n^2)/A = 4.539e-4 rad; the real quantiser is
+    # worse, and a seeded simulation at its worst angle agrees with the check's value
+    assert a.value > 1.5 * 4.539e-4
+    assert "does not dither" in a.message
+    from gyrocalc.montecarlo import simulate_readout
+    from gyrocalc.quantiser import search_worst_angle
+
+    alpha, _, _ = search_worst_angle(0.2, noise_v=20e-6, correlation=0.2, adc_bits=14, full_scale_v=2.5)
+    res = simulate_readout(0.2, alpha, noise_v=20e-6, correlation=0.2, adc_bits=14, full_scale_v=2.5,
+                           trials=20_000, seed=5)
+    assert abs(float(res.rms_rad[0, 0]) - a.value) <= 4.5 * float(res.rms_se_rad[0, 0]) + 2e-3 * a.value
+
+
+def test_undithered_design_is_judged_on_its_real_error():
+    """The baseline at -110 dBFS (0.21 LSB of noise per sample with 17 bits): 17 bits pass
+    with a note that the quantiser is not dithered, 16 bits fail (LSB/sqrt(12) would have
+    passed them: sqrt(q^2 + 1.2 n^2)/A = 1.18e-4 rad < 1.745e-4)."""
+    for bits, ok in ((17, True), (16, False)):
+        spec, design = design_from_mapping({**SPEC, "design": {"adc_bits": bits, "noise_floor": "-110 dB"}})
+        a = checks_of(check_design(spec, design))["angle_error"]
+        assert a.passed is ok
+        assert "does not dither" in a.message
 
 
 def test_noise_density_equals_noise_floor():
@@ -131,7 +151,7 @@ def test_cli_exit_codes_and_json():
     checks = {c["name"]: c for c in d["designs"][0]["checks"]}
     assert list(checks) == list(CHECKS)
     assert not checks["angle_error"]["passed"] and checks["clipping"]["passed"]
-    assert set(checks["dither"]) == {"name", "passed", "value", "limit", "margin_db", "unit", "message"}
+    assert set(checks["angle_error"]) == {"name", "passed", "value", "limit", "margin_db", "unit", "message"}
 
 
 def test_several_files_and_junit_xml(tmp_path):
@@ -140,16 +160,18 @@ def test_several_files_and_junit_xml(tmp_path):
     assert r.exit_code == 1
     assert "PASS" in r.stdout and "FAIL" in r.stdout and "1 of 2 designs pass" in r.stdout
     root = ET.parse(xml).getroot()
-    assert root.tag == "testsuites" and root.get("tests") == "8" and root.get("failures") == "2"
+    assert root.tag == "testsuites" and root.get("tests") == "6" and root.get("failures") == "1"
     suites = root.findall("testsuite")
     assert [s.get("name") for s in suites] == [str(PASS), str(FAIL)]
-    assert [len(s.findall("testcase")) for s in suites] == [4, 4]
+    assert [len(s.findall("testcase")) for s in suites] == [3, 3]
     assert suites[0].findall(".//failure") == []
     failures = {tc.get("name"): tc.find("failure") for tc in suites[1].findall("testcase")
                 if tc.find("failure") is not None}
-    assert set(failures) == {"angle_error", "dither"}
+    assert set(failures) == {"angle_error"}
     msg = failures["angle_error"].get("message")
-    assert "value 0.0004539" in msg and "limit 0.000174533 rad" in msg and "margin -8.30 dB" in msg
+    rep = check_design(*load_design(FAIL))
+    a = checks_of(rep)["angle_error"]
+    assert f"value {a.value:.4g}" in msg and "limit 0.000174533 rad" in msg and f"margin {a.margin_db:.2f} dB" in msg
     assert not list(tmp_path.glob(".*"))
 
 

@@ -26,7 +26,8 @@ def test_solve_table():
     assert r.exit_code == 0, r.output
     assert "noise-floor limit -97.9 dBFS" in r.stdout
     assert "infeasible" in r.stdout and "A_min above" in r.stdout
-    assert "warning:" in r.stderr  # -105 and -110 dBFS: quantiser not dithered
+    # -105 and -110 dBFS: the real quantiser decides 17 bits where LSB/sqrt(12) says 16
+    assert " -105   17*" in r.stdout and "LSB/sqrt(12) alone would ask for 16 at -105" in r.stdout
 
 
 def test_solve_json_keys():
@@ -47,7 +48,8 @@ def test_solve_json_keys():
 
 def test_solve_yaml_and_csv(tmp_path):
     r = run("solve", BASELINE, "--format", "yaml")
-    assert yaml.safe_load(r.stdout)["requirements"]["adc_bits_noiseless_front_end"] == 16
+    # noiseless: LSB / (sqrt(2) A) <= sigma* -> 17 bits (test_budget derives it)
+    assert yaml.safe_load(r.stdout)["requirements"]["adc_bits_noiseless_front_end"] == 17
     out = tmp_path / "cases.csv"
     r = run("solve", BASELINE, "--format", "csv", "-o", str(out))
     assert r.exit_code == 0 and r.stdout == ""

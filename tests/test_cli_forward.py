@@ -104,22 +104,29 @@ def test_simulate_cli_dithered_agrees():
         assert row["rms_over_angles_rad"] == pytest.approx(row["predicted_rms_over_angles_rad"], rel=0.05)
 
 
-def test_simulate_cli_undithered_departs():
+def test_simulate_cli_undithered_agrees_with_the_real_quantiser():
     # -120 dBFS = 2.5 uV against a 1.22 mV LSB: the error is set by the quantiser's
-    # staircase, a deterministic function of angle, not LSB/sqrt(12).
+    # staircase, a deterministic function of angle. LSB/sqrt(12) predicts
+    # sqrt(q^2 + 1.2 n^2)/A = 3.53e-4 V/0.2 V = 1.76e-3 rad; the real quantiser's worst
+    # case is near LSB/(sqrt(2) A) = 4.3e-3 rad, and the simulation agrees with it.
     r = run("simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-120 dB", "--angles", "90",
             "--trials", "50", "--seed", "1", "--format", "json")
     d = json.loads(r.stdout)
-    assert not d["dithered"] and "does not dither" in r.stderr
+    assert not d["dithered"] and d["noise_per_sample_lsb"] < 0.01
     lo = d["amplitudes"][0]
     assert lo["mean_spread_over_angles_rad"] > 10 * lo["std_over_trials_rad"]
-    assert not math.isclose(lo["worst_rms_rad"], lo["predicted_worst_rad"], rel_tol=0.3)
+    assert lo["predicted_worst_rad"] == pytest.approx(1.22e-3 / 2 ** 0.5 / 0.2, rel=0.05)
+    # 50 trials at 0.002 LSB of noise see no code flip there (all alike, no standard
+    # error): the prediction, which averages over the rare flips, is within 1 %
+    assert lo["worst_rms_rad"] == pytest.approx(lo["predicted_worst_rad"], rel=0.01)
+    assert lo["worst_rms_rad"] > 2 * 1.76e-3
+    assert d["verdict"] == "misses"
 
 
 def test_solve_exact_coverage_target_uses_the_exact_quantile():
     # 20 deg of rotation at 99.73 % coverage -> 11.08 deg electrical; at -40 dBFS the
     # worst-case s/A is ~0.04, where the error is visibly non-Gaussian
-    from gyrocalc.budget import exact_worst_coverage
+    from gyrocalc.budget import _Exact, exact_worst_coverage
 
     spec = load_spec(str(Path(BASELINE).parent / "hrg-rotation.yaml"),
                      ["target.angle_error=20 deg", "target.level=0.9973", "noise_floor=-40 dB"])
@@ -129,13 +136,16 @@ def test_solve_exact_coverage_target_uses_the_exact_quantile():
     n = spec.reference_v * 10 ** (-40 / 20)
     fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
     q = float(quantisation_noise(c.adc_bits, fs, loss, m))
-    q1 = float(quantisation_noise(c.adc_bits - 1, fs, loss, m))
     t = spec.target_electrical_rad
-    assert exact_worst_coverage(t, a, n, q, 1.0, spec.correlation) >= 0.9973
-    assert exact_worst_coverage(t, a, n, q1, 1.0, spec.correlation) < 0.9973
-    # the achieved error is the exact 99.73 % quantile: coverage exactly 0.9973 there
-    assert exact_worst_coverage(c.achieved_angle_error_rad, a, n, q, 1.0, spec.correlation) == \
+    ex = _Exact(spec, 1.0)
+    # the bits meet the coverage through the real quantiser's factor, one fewer do not
+    assert ex.excess(n, c.adc_bits) <= 0 < ex.excess(n, c.adc_bits - 1)
+    # the achieved error is the exact 99.73 % quantile scaled by the real quantiser's
+    # factor (here 6 bits with 0.45 LSB of noise per sample: about 1.16)
+    f = ex.factor(n, c.adc_bits)
+    assert exact_worst_coverage(c.achieved_angle_error_rad / f, a, n, q, 1.0, spec.correlation) == \
         pytest.approx(0.9973, abs=1e-9)
+    assert c.achieved_angle_error_rad <= t
 
 
 def test_simulate_defaults_to_the_first_reachable_floor_and_solved_bits():
