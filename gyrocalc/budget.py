@@ -191,7 +191,8 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_flo
         "noise_v": noise,
         "feasible": feasible,
         "adc_bits": bits,
-        "adc_bits_classical": bits_classical,
+        # NaN where no bits meet the target (the classical count may exist: a clipping read-out)
+        "adc_bits_classical": np.where(feasible, bits_classical, np.nan),
         "ideal_snr_db": np.round(6.02 * bits + 1.76, 2),
         "lsb_v": step,
         "quantisation_noise_v": q,
@@ -291,8 +292,9 @@ def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c,
     def err(i, nn, bb, dith=0.0, coarse=False):
         ix = (slice(None),) + (None,) * (np.ndim(nn) - 1) if np.ndim(nn) > 1 else slice(None)
         sel = lambda x: x[i][ix]  # noqa: E731
+        # with the table every evaluation is cheap: no quick screening needed
         return worst_case_rms(sel(a_min), sel(a_max), nn, sel(r), sel(c), bb, sel(fs), sel(loss), sel(m), dith,
-                              table=table, coarse=coarse)
+                              table=table, coarse=coarse and not table)
 
     def climb(i, nn, start):
         """Smallest bits >= start meeting the target at analog noise nn (points i).
@@ -653,6 +655,11 @@ def spec_arrays(spec, values: dict | None = None) -> dict:
     )
 
 
+#: more design points than this (noise floors in a spec, points in a sweep) are solved
+#: with the real quantiser's coefficient from its table and without the dither search
+TABLE_ABOVE_POINTS = 64
+
+
 def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     """Invert the worst-case angle error for every noise floor of a spec.
 
@@ -671,7 +678,8 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     -------
     Solution
     """
-    out = budget_arrays(**spec_arrays(spec))
+    big = len(spec.noise_floor) > TABLE_ABOVE_POINTS
+    out = budget_arrays(**spec_arrays(spec), table=big, dither_search=not big)
     shape = out["noise_floor_db"].shape
     cols = {k: np.broadcast_to(out[k], shape).ravel() for k in CASE_KEYS}
     cases = [Case(**{k: _scalar(k, cols[k][i], bool(cols["feasible"][i])) for k in CASE_KEYS})

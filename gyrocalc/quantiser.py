@@ -900,7 +900,9 @@ def search_worst_angle(amplitude_v, *, noise_v, correlation, channel_noise_ratio
     kw = dict(noise_v=noise_v, correlation=correlation, channel_noise_ratio=channel_noise_ratio, adc_bits=adc_bits,
               full_scale_v=full_scale_v, enob_loss=enob_loss, samples_per_estimate=m)
     if is_classical(sp, channel_noise_ratio * sp, correlation):
-        tw_alpha = np.pi / 4 if correlation <= 0 else 3 * np.pi / 4
+        from .errormodel import worst_case_angle
+
+        tw_alpha = float(worst_case_angle(1.0, channel_noise_ratio, correlation))
         w = float(classical_w(sp, channel_noise_ratio * sp, correlation, m))
     else:
         tw = torus_worst(sp, channel_noise_ratio * sp, correlation, m)

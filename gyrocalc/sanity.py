@@ -36,8 +36,8 @@ def solve_warnings(sol) -> list[str]:
                    "raise amplitude.min or the gain, lower the full scale, or relax the target")
     for c in sol.cases:
         if c.feasible and c.adc_bits is not None and c.adc_bits < MIN_TRUSTED_BITS:
-            out.append(f"noise floor {c.noise_floor_db:g} dB: {c.adc_bits} bits is too few for the LSB/sqrt(12) "
-                       f"quantisation model (below {MIN_TRUSTED_BITS} bits); check the design with "
+            out.append(f"noise floor {c.noise_floor_db:g} dB: {c.adc_bits} bits is too few for the error model, "
+                       f"which is first order in LSB/A (below {MIN_TRUSTED_BITS} bits); check the design with "
                        "`gyrocalc simulate`")
     return out
 

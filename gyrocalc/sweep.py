@@ -39,7 +39,7 @@ from typing import Iterator
 
 import numpy as np
 
-from .budget import CASE_KEYS, budget_arrays, spec_arrays
+from .budget import CASE_KEYS, TABLE_ABOVE_POINTS, budget_arrays, spec_arrays
 from .errors import SpecError, UnitError
 from .spec import (KeyedValueError, SourceMap, Spec, _did_you_mean, apply_overrides, load_document, parse_range,
                    range_count, validate_spec)
@@ -62,8 +62,9 @@ __all__ = [
 
 #: rows evaluated (and formatted) at a time: bounded memory, ~25 MB of arrays per chunk
 CHUNK_SIZE = 100_000
-#: sweeps of more points leave the dither columns empty (run solve on a point for them)
-DITHER_SEARCH_MAX_POINTS = 200
+#: sweeps of more points take the real quantiser's coefficient from its table and leave
+#: the dither columns empty (run solve on a point for them), as solve does
+DITHER_SEARCH_MAX_POINTS = TABLE_ABOVE_POINTS
 #: the largest sweep accepted (1e8 points is ~20 GB of CSV)
 MAX_POINTS = 100_000_000
 

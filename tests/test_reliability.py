@@ -522,13 +522,13 @@ def test_unbelievable_results_warn():
     bits = json.loads(r.stdout)["requirements"]["adc_bits_noiseless_front_end"]
     assert bits > 900
     assert re.search(rf"warning: even a noiseless front end needs {bits} bits, more than any ADC \(> 32\)", r.stderr)
-    # a 0.2 rad target at A_min = A_max = 2 V, ADC +-2.5 V: the noiseless bits are about
-    # log2(2.5 / (2 x 0.2 x sqrt(12))) ~ 0.9, so solve asks for 1 to 3 bits
-    r = run("solve", BASELINE, "--set", "target.angle_error=0.2", "--set", "noise_floor=-40 dB",
+    # a 0.5 rad target at A_min = A_max = 2 V, ADC +-2.5 V: through the real quantiser
+    # the noiseless worst case is LSB / (sqrt(2) A), so LSB <= 1.41 V, 2^N >= 3.5: 2 bits
+    r = run("solve", BASELINE, "--set", "target.angle_error=0.5", "--set", "noise_floor=-40 dB",
             "--set", "amplitude.min=2", "--format", "json")
     assert r.exit_code == 0
     bits = json.loads(r.stdout)["cases"][0]["adc_bits"]
-    assert bits < 4 and f"{bits} bits is too few for the LSB/sqrt(12) quantisation model" in r.stderr
+    assert bits < 4 and f"{bits} bits is too few for the error model" in r.stderr
     # no finite number of bits: said in words, not "None bits" and "-inf dBFS"
     r = run("solve", BASELINE, "--set", "adc.full_scale=1e300", "--set", "amplitude.min=1e-300")
     assert r.exit_code == 0
@@ -585,7 +585,7 @@ from mutations import apply, key_paths, mutations  # noqa: E402
 
 BASES = {name: yaml.safe_load(Path(path).read_text())
          for name, path in (("spec", BASELINE), ("sweep", SWEEP), ("design", DESIGN_PASS))}
-FUZZ_EXAMPLES = 5000
+FUZZ_EXAMPLES = int(os.environ.get("GYROCALC_FUZZ_EXAMPLES", "5000"))
 
 
 def _bomb(levels: int) -> str:
@@ -660,7 +660,7 @@ def _through_the_api(text: str) -> None:
         block = data.pop("sweep")
         spec = validate_spec(data, where)
         sw = build_sweep(spec, block, where, data, source="fuzz.yaml")
-        next(sw.chunks(2000))
+        sw.evaluate(0, 1)           # one point: the parse and validation are what is fuzzed here
     else:
         sol = solve(validate_spec(data, where))
         solve_warnings(sol)
