@@ -223,7 +223,7 @@ _TARGET_RTOL = 1e-12
 #: the largest resolution searched for [bit]
 _MAX_BITS = 64
 #: dither levels tried, per sample, in LSB of the reduced resolution
-_DITHER_GRID_LSB = np.geomspace(0.02, 2.0, 13)
+_DITHER_GRID_LSB = np.geomspace(0.03, 2.0, 8)
 
 
 def _bracketed_root(f, lo, hi, iterations=60):

@@ -139,21 +139,30 @@ def _erfcx_scalar(x: float) -> float:
 
 
 def _erfcx_coefficients() -> np.ndarray:
+    """Chebyshev coefficients of erfcx(k (1 + t) / (1 - t)) on [-1, 1] (interpolation at
+    the Chebyshev points of the first kind, by the discrete cosine sums)."""
     n = _ERFCX_DEG + 1
-    t = np.cos(np.pi * (np.arange(n) + 0.5) / n)            # Chebyshev points of the first kind
-    x = _ERFCX_K * (1.0 + t) / (1.0 - t)
+    theta = np.pi * (np.arange(n) + 0.5) / n
+    x = _ERFCX_K * (1.0 + np.cos(theta)) / (1.0 - np.cos(theta))
     f = np.array([_erfcx_scalar(float(v)) for v in x])
-    return np.polynomial.chebyshev.chebfit(t, f, _ERFCX_DEG)
+    c = 2.0 / n * np.cos(np.outer(np.arange(n), theta)) @ f
+    c[0] *= 0.5
+    return c
 
 
 _ERFCX_C = _erfcx_coefficients()
 
 
 def _erfcx_nonneg(x: np.ndarray) -> np.ndarray:
-    """exp(x^2) erfc(x) for x >= 0 (also +inf -> 0)."""
+    """exp(x^2) erfc(x) for x >= 0 (also +inf -> 0), by Clenshaw's recurrence."""
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(np.isinf(x), 1.0, (x - _ERFCX_K) / (x + _ERFCX_K))
-    return np.polynomial.chebyshev.chebval(t, _ERFCX_C)
+    b1 = np.zeros_like(t)
+    b2 = np.zeros_like(t)
+    t2 = 2.0 * t
+    for ck in _ERFCX_C[:0:-1]:
+        b1, b2 = ck + t2 * b1 - b2, b1
+    return _ERFCX_C[0] + t * b1 - b2
 
 
 #: below this many values math.erfc element by element is faster than the vectorised
