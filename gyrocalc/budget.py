@@ -1,25 +1,29 @@
 """The inversion of the seed's eq. (13): from an angle target to ADC bits and sensitivity.
 
-DESIGN.md section 3. Every voltage here is referred to the ADC input unless its name says
-``input`` (the pick-off side of the front-end gain G). Per channel, the envelope
-estimate carries analog noise n (channel 1; channel 2 has c n, c = channel_noise_ratio)
-with correlation r between the channels, plus the quantisation noise q of its own ADC
-conversion, independent between channels. The covariance is therefore
+Every voltage here is referred to the ADC input unless its name says ``input`` (the
+pick-off side of the front-end gain G). Per channel, the envelope estimate carries analog
+noise n (channel 1; channel 2 has c n, c = channel_noise_ratio) with correlation r
+between the channels, plus the quantisation error of its own ADC conversion. Where the
+noise dithers the quantiser that error is LSB/sqrt(12 M), independent between channels,
+and the covariance is
 
     S = q^2 I + n^2 R,   R = [[1, r c], [r c, c^2]],
 
-and its largest eigenvalue is q^2 + n^2 lambda_R with lambda_R = lambda_max(R)
-(= 1 + |r| for c = 1). The worst-case linear variance (13) over the angle is
-lambda_max(S) / (G A_min)^2, so the design meets a 1-sigma target sigma* when
+with largest eigenvalue q^2 + n^2 lambda_R, lambda_R = lambda_max(R) (= 1 + |r| for
+c = 1). The worst-case linear variance (13) over the angle is lambda_max(S) / (G A_min)^2,
+so the classical budget meets a 1-sigma target sigma* when
 
     q^2 + n^2 lambda_R <= B^2,   B = sigma* G A_min.
 
-This is DESIGN.md's ``sigma_n^2 + sigma_q^2 <= sigma_tot*^2`` with the one refinement
-that the quantisation noise, being independent per channel, is not multiplied by
-(1 + |r|). For r = 0 and c = 1 the two are identical; for r != 0 DESIGN's form asks for
-up to half a bit more than needed. ``allowed_noise_v`` = B / sqrt(lambda_R) is DESIGN's
-sigma_tot*: the total per-channel noise allowed if all of it had correlation r, and the
-noise-floor limit above which no ADC helps.
+The quantisation noise is not multiplied by (1 + |r|): it is independent per channel
+(treating it as correlated would ask for up to half a bit more). ``allowed_noise_v`` =
+B / sqrt(lambda_R) is the total per-channel noise allowed if all of it had correlation r,
+and the noise-floor limit above which no ADC helps.
+
+The classical answer is a lower bound. The bits, sensitivity and achieved error come from
+the real quantiser's exact statistics (:mod:`gyrocalc.quantiser`): the smallest N whose
+exact worst case over every angle and amplitude meets the target, climbing from the
+classical N (:func:`_exact_quantiser`).
 
 The functions are vectorised: every argument broadcasts, so a sweep is one call.
 """
@@ -152,7 +156,7 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_flo
 
     lam_r = noise_eigen_max(1.0, c, r)              # lambda_max(R), R = [[1, rc], [rc, c^2]]
     budget = sig * a_adc                            # B: allowed sqrt(lambda_max(S)) [V]
-    allowed = budget / np.sqrt(lam_r)               # DESIGN's sigma_tot*
+    allowed = budget / np.sqrt(lam_r)               # sigma_tot*: all noise correlated r
     limit_db = _db(allowed / ref)
     noise = ref * 10.0 ** (nf / 20.0)               # analog noise n at the ADC [V]
     q_room2 = budget * budget - noise * noise * lam_r   # room left for q^2

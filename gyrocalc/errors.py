@@ -8,7 +8,7 @@ __all__ = ["ExitStatus", "GyrocalcError", "UnitError", "SpecError"]
 
 
 class ExitStatus(IntEnum):
-    """Process exit codes (DESIGN.md section 4; 129 and 143: SIGHUP and SIGTERM, cleaned up)."""
+    """Process exit codes (0 ok, 1 a check failed, 2 bad input; 129 and 143: SIGHUP and SIGTERM, cleaned up; 130 interrupted)."""
 
     OK = 0
     CHECK_FAILED = 1

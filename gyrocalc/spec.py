@@ -345,7 +345,7 @@ class Target:
 
 @dataclass(frozen=True, kw_only=True)
 class Sensor:
-    """Resonator data used to convert a rotation-angle target (DESIGN.md section 1)."""
+    """Resonator data used to convert a rotation-angle target: alpha* = n K psi*."""
 
     mode_number: int = _f(_int_at_most(100, "the resonator's wave mode n; 2 for a hemisphere"), default=2,
                           schema={"type": "integer", "minimum": 1, "maximum": 100})
