@@ -2,7 +2,7 @@
 
 Rules for an output path (``-o``, ``--plot``, ``--junit-xml``):
 
-* a regular file (or a new one) is written to a temporary ``.NAME.PID.XXXX.part`` in the
+* a regular file (or a new one) is written to a temporary ``.NAME.PID.RANDOM.part`` in the
   same folder and renamed over the target when complete: readers see the old file or
   the new one, never a part; an existing file keeps its permission bits (and owner when
   we may set it);

@@ -990,32 +990,8 @@ def linear_model_departure(spec, case: Case) -> float | None:
         return None
     n = spec.reference_v * 10.0 ** (case.noise_floor_db / 20.0)
     a_adc = spec.front_end.gain * spec.amplitude.min
-    ex = float(exact_worst_rms(a_adc, n, case.quantisation_noise_v, spec.channel_noise_ratio, spec.correlation))
-    return case.achieved_sigma_rad / ex - 1.0
-
-
-def predicted_readout(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation):
-    """Linear prediction of the read-out's angle error for :func:`gyrocalc.montecarlo.simulate_readout`.
-
-    With per-channel totals s1^2 = n^2 + q^2, s2^2 = c^2 n^2 + q^2 and cross term
-    r c n^2 (quantisation independent), (13) gives the worst case over the angle
-    sqrt(q^2 + n^2 lambda_R) / A and the RMS over a uniform grid of angles
-    sqrt((s1^2 + s2^2) / 2) / A (the cross term averages out).
-
-    Parameters
-    ----------
-    amplitude_v : array_like
-        Amplitudes at the ADC. [V]
-    noise_v, q_v : float
-        Analog and quantisation noise of channel 1's envelope estimate. [V]
-
-    Returns
-    -------
-    worst_rad, rms_over_angles_rad : ndarray
-        [rad]
-    """
-    a = np.asarray(amplitude_v, dtype=float)
-    lam_r = noise_eigen_max(1.0, channel_noise_ratio, correlation)
-    worst = np.sqrt(q_v * q_v + noise_v * noise_v * lam_r) / a
-    s1, s2, _ = channel_totals(noise_v, q_v, channel_noise_ratio, correlation)
-    return worst, np.sqrt(0.5 * (s1 * s1 + s2 * s2)) / a
+    q = case.quantisation_noise_v
+    lam_r = float(noise_eigen_max(1.0, spec.channel_noise_ratio, spec.correlation))
+    linear = math.sqrt(q * q + n * n * lam_r) / a_adc          # (13) with LSB/sqrt(12): the analog part's model
+    ex = float(exact_worst_rms(a_adc, n, q, spec.channel_noise_ratio, spec.correlation))
+    return linear / ex - 1.0

@@ -197,7 +197,7 @@ def solution_table(sol, console) -> None:
     if decided:
         console.print("[yellow]*[/] the real quantiser decided (the noise does not dither it): LSB/sqrt(12) "
                       "alone would ask for "
-                      + ", ".join(f"{c.adc_bits_classical} at {nf}" for nf, c in decided) + f" {ref})")
+                      + ", ".join(f"{c.adc_bits_classical} at {nf}" for nf, c in decided) + f" {ref}")
     for c in sol.cases:
         if not (c.feasible and c.noise_floor_lowest_db is not None):
             continue

@@ -87,8 +87,12 @@ def test_solve_exact_equals_linear_at_high_snr():
 
 
 def test_solve_warns_where_linear_is_off():
-    spec = load_spec(BASELINE, ["target.angle_error=20 deg", "noise_floor=-40 dB"])
+    # 30 deg at -33 dBFS: s/A = 56 mV / 0.2 V, where (13) is ~5 % off the exact statistics
+    # (the real quantiser's own factor is not counted as a departure of the linear model)
+    spec = load_spec(BASELINE, ["target.angle_error=30 deg", "noise_floor=-33 dB"])
     assert any("linear model (13) is off" in w for w in solve(spec).warnings)
+    spec = load_spec(BASELINE, ["target.angle_error=20 deg", "noise_floor=-40 dB"])
+    assert not any("linear model (13) is off" in w for w in solve(spec).warnings)   # 0.7 % only
 
 
 def test_simulate_cli_dithered_agrees():
