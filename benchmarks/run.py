@@ -253,7 +253,14 @@ def bench_mc(quick, repeat):
 # ---------------------------------------------------------------------------
 # 4. a terminal query as a whole process
 # ---------------------------------------------------------------------------
+#: processes run with bytecode caching on, as an installed package has it: where
+#: PYTHONDONTWRITEBYTECODE is set (as on this project's machines), an editable checkout
+#: would otherwise recompile every module at each start, which no installed user sees
+_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def _run(cmd, **kw):
+    kw.setdefault("env", _ENV)
     t = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, **kw)
     return time.perf_counter() - t, p
