@@ -572,8 +572,12 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
                  enob_loss=loss, samples_per_estimate=m)
     # the worst angle of each amplitude, from the exact model: chosen without the
     # simulation's own noise, so the simulated RMS there is an unbiased estimate of it
-    worst = [search_worst_angle(float(a), **chain) for a in amps]
-    grid = np.concatenate([np.linspace(0.0, 2.0 * math.pi, angles, endpoint=False), [w[0] for w in worst]])
+    # (searched at A_min and A_max, about a second each; amplitudes in between use the
+    # worst of the uniform angles by the prediction)
+    searched = sorted({0, amps.size - 1})
+    worst = {i: search_worst_angle(float(amps[i]), **chain) for i in searched}
+    grid = np.concatenate([np.linspace(0.0, 2.0 * math.pi, angles, endpoint=False),
+                           [worst[i][0] for i in searched]])
     total = amps.size * grid.size * trials * m
     progress = None
     bar = None
@@ -602,7 +606,8 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     k = spec.target.level.k
     rows = []
     for i, a in enumerate(amps):
-        j = angles + i                                   # this amplitude's worst angle
+        # this amplitude's worst angle: the searched one, else the worst uniform angle
+        j = angles + searched.index(i) if i in worst else int(np.argmax(pred[i, :angles]))
         uni = slice(0, angles)
         z = z_all[i]
         rows.append({
@@ -612,7 +617,7 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
             "worst_rms_rad": float(res.rms_rad[i, j]),
             "worst_rms_se_rad": float(res.rms_se_rad[i, j]),
             "predicted_worst_rad": float(pred[i, j]),
-            "bound_rad": float(worst[i][2]),
+            "bound_rad": float(worst[i][2]) if i in worst else None,
             "rms_over_angles_rad": float(np.sqrt(np.mean(res.rms_rad[i, uni] ** 2))),
             "predicted_rms_over_angles_rad": float(np.sqrt(np.mean(pred[i, uni] ** 2))),
             "max_abs_z": float(np.max(np.abs(z))),
