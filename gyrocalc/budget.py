@@ -238,7 +238,8 @@ def _bracketed_root(f, lo, hi, iterations=60):
     Returns
     -------
     below, above : ndarray
-        The final bracket: f <= 0 at ``below``, f > 0 at ``above`` (1e-9 apart in log).
+        The final bracket: f <= 0 at ``below``, f > 0 at ``above`` (1e-7 apart in log,
+        i.e. 1e-7 relative in the noise, far below the printed digits).
     """
     k_all = np.arange(lo.size)
     x_lo, x_hi = np.log(np.maximum(lo, 1e-300)), np.log(hi)
@@ -355,7 +356,6 @@ def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c,
     # noise approaches dithering, so the classical inverse of the target divided by that
     # factor converges in a few steps; a bracketed root (Illinois) finishes what does not.
     q = 2.0 * fs[i] / np.exp2(bits - loss[i]) / np.sqrt(12.0 * m[i])
-    budget = sig[i] * a_min[i]
     lam = lam_r[i]
 
     def classical_inverse(target_rms):
@@ -419,31 +419,33 @@ def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c,
             e = err(ia, np.broadcast_to(noise[ia][:, None], dgrid.shape),
                     np.broadcast_to(nb[act][:, None], dgrid.shape), dgrid, coarse=True)
             k = np.argmin(e, axis=1)
-            hopeless = e[np.arange(ia.size), k] > sig[ia] * (1.0 + _TARGET_RTOL)
-            if hopeless.all():
+            live = e[np.arange(ia.size), k] <= sig[ia] * (1.0 + _TARGET_RTOL)
+            if not live.any():
                 continue
             # golden-section refinement of log(dither) between the neighbours of the best,
-            # with the quick search; the result is then evaluated fully
+            # with the quick search, for the points not ruled out; the result is then
+            # evaluated fully
+            ia, k, dgrid, nb_l, at = ia[live], k[live], dgrid[live], nb[act][live], np.flatnonzero(act)[live]
             rows_ = np.arange(ia.size)
             lo_d = np.log(dgrid[rows_, np.maximum(k - 1, 0)])
             hi_d = np.log(dgrid[rows_, np.minimum(k + 1, dgrid.shape[1] - 1)])
             gr = 0.5 * (math.sqrt(5.0) - 1.0)
+            n2, b2 = np.stack([noise[ia]] * 2, axis=1), np.stack([nb_l] * 2, axis=1)
             for _ in range(10):
                 x1 = hi_d - gr * (hi_d - lo_d)
                 x2 = lo_d + gr * (hi_d - lo_d)
-                e12 = err(ia, np.stack([noise[ia]] * 2, axis=1), np.stack([nb[act]] * 2, axis=1),
-                          np.exp(np.stack([x1, x2], axis=1)), coarse=True)
+                e12 = err(ia, n2, b2, np.exp(np.stack([x1, x2], axis=1)), coarse=True)
                 left = e12[:, 0] <= e12[:, 1]
                 hi_d = np.where(left, x2, hi_d)
                 lo_d = np.where(left, lo_d, x1)
             cand_d = np.stack([np.exp(0.5 * (lo_d + hi_d)), dgrid[rows_, k]], axis=1)
-            e_full = err(ia, np.stack([noise[ia]] * 2, axis=1), np.stack([nb[act]] * 2, axis=1), cand_d)
+            e_full = err(ia, n2, b2, cand_d)
             pick = np.argmin(e_full, axis=1)
             d = cand_d[rows_, pick]
             e_min = e_full[rows_, pick]
-            good = ~hopeless & (e_min <= sig[ia] * (1.0 + _TARGET_RTOL))
-            pos = np.flatnonzero(act)[good]
-            found[pos] = nb[act][good]
+            good = e_min <= sig[ia] * (1.0 + _TARGET_RTOL)
+            pos = at[good]
+            found[pos] = nb_l[good]
             d_best[pos] = d[good]
             e_best[pos] = e_min[good]
         out["dither_bits"][ii] = found

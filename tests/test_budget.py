@@ -162,7 +162,7 @@ def test_round_trip_meets_target_and_one_bit_fewer_does_not(target, a_min, nf, r
     # the sensitivity is the largest noise that still meets the target with these bits
     n_max = float(out["sensitivity_v"]) * gain
     assert real(n_max, bits) <= target * (1 + 1e-9)
-    assert real(n_max * (1 + 1e-5), bits) > target or _worst_sigma(a_adc, n_max * (1 + 1e-5), c, r, q) > target
+    assert real(n_max * (1 + 1e-5), bits) > target
 
 
 def test_configs_solve(configs):
