@@ -805,7 +805,7 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     phases = timing.phases()
     gain_n = timing.noise_gain
     from .budget import adc_sample_noise, spec_arrays
-    from .quantiser import scan_worst_angle, worst_case_rms
+    from .quantiser import scan_worst_angle, worst_case_rms, worst_index
 
     sa = spec_arrays(spec)
     adc_noise = float(np.nan_to_num(adc_sample_noise(adc_bits, fs, loss, sa["adc_noise_v"], sa["adc_noise_lsb"],
@@ -850,7 +850,7 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
         for i in searched:
             cand = np.append(dense, worst[i][0])
             p_i = predicted(float(amps[i]), cand)
-            j = int(np.argmax(p_i))
+            j = worst_index(cand, p_i)
             sys_max = float(np.max(np.abs(combined_error(units, dense, float(amps[i])))))
             worst[i] = (float(cand[j]), float(p_i[j]), worst[i][2] + sys_max)
     grid = np.concatenate([np.linspace(0.0, 2.0 * math.pi, angles, endpoint=False),
@@ -886,7 +886,7 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     rows = []
     for i, a in enumerate(amps):
         # this amplitude's worst angle: the searched one, else the worst uniform angle
-        j = angles + searched.index(i) if i in worst else int(np.argmax(pred[i, :angles]))
+        j = angles + searched.index(i) if i in worst else worst_index(grid[:angles], pred[i, :angles])
         uni = slice(0, angles)
         z = z_all[i]
         rows.append({

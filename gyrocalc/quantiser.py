@@ -117,6 +117,7 @@ __all__ = [
     "torus_worst",
     "classical_w",
     "is_classical",
+    "worst_index",
     "torus_coefficient",
     "worst_case_rms",
     "search_worst_angle",
@@ -1051,6 +1052,39 @@ def _worst_case_phases(cached, a_min, a_max, n, r, c, bits, fs, loss, d, *, tabl
     return _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs)
 
 
+#: relative difference below which two angles' RMS errors are a tie (far above the
+#: round-off of one evaluation, ~1e-15, far below any difference the tool reports)
+_TIE_RTOL = 1e-9
+
+
+def worst_index(angles_rad, rms_rad) -> int:
+    """The index of the worst of scanned angles, ties broken by the smallest angle in [0, 2 pi).
+
+    Symmetric read-outs have equally bad angles (alpha and alpha + pi, or the mirror
+    images of a symmetric correlation); which of two equal values round-off makes larger
+    differs between CPUs and numpy builds, so the choice must not hinge on it: every
+    angle within :data:`_TIE_RTOL` of the largest RMS error is a candidate, and the
+    smallest of them (mod 2 pi) is taken.
+
+    Parameters
+    ----------
+    angles_rad : array_like
+        The scanned angles. [rad]
+    rms_rad : array_like
+        Their RMS errors (same shape). [rad]
+    """
+    angles_rad = np.asarray(angles_rad, dtype=float).ravel()
+    rms_rad = np.asarray(rms_rad, dtype=float).ravel()
+    cand = np.flatnonzero(rms_rad >= float(np.max(rms_rad)) * (1.0 - _TIE_RTOL))
+    return int(cand[int(np.argmin(np.mod(angles_rad[cand], 2.0 * np.pi)))])
+
+
+def _pick_worst(angles_rad, rms_rad):
+    """The worst scanned angle and its RMS error (:func:`worst_index`). [rad], [rad]"""
+    j = worst_index(angles_rad, rms_rad)
+    return float(np.asarray(angles_rad).ravel()[j]), float(np.asarray(rms_rad).ravel()[j])
+
+
 def _refine_worst(a, best_a, best_r, h, kw):
     """Golden-section refinement of the worst angle within +-h of a grid's best. [rad]"""
     lo, hi = best_a - h, best_a + h
@@ -1064,7 +1098,8 @@ def _refine_worst(a, best_a, best_r, h, kw):
             lo = x1
     x = 0.5 * (lo + hi)
     rx = float(angle_error_quantised(a, x, **kw).rms_rad)
-    return (x, rx) if rx > best_r else (best_a, best_r)
+    # only a real improvement moves the angle (a round-off one would differ between machines)
+    return (x, rx) if rx > best_r * (1.0 + _TIE_RTOL) else (best_a, best_r)
 
 
 def search_worst_angle(amplitude_v, *, noise_v, correlation, channel_noise_ratio=1.0, adc_bits, full_scale_v,
@@ -1112,14 +1147,13 @@ def search_worst_angle(amplitude_v, *, noise_v, correlation, channel_noise_ratio
         half_width_rad = min(np.pi / 2, max(150.0 * lsb / a, 4.0 * math.sqrt(lsb / a)))
     step = min(0.25 * max(min(sp, channel_noise_ratio * sp), 1e-6), 1.0 / 80) * lsb / a
     npts = int(min(max_points, 2 * half_width_rad / step + 1))
-    best_a, best_r = tw_alpha, -1.0
+    grids, rms = [], []
     for centre in (tw_alpha,) if half_width_rad >= np.pi / 2 else (tw_alpha, tw_alpha + np.pi):
         grid = centre + np.linspace(-half_width_rad, half_width_rad, npts)
         for chunk in np.array_split(grid, max(1, npts // 50_000)):
-            r = angle_error_quantised(a, chunk, **kw).rms_rad
-            i = int(np.argmax(r))
-            if r[i] > best_r:
-                best_a, best_r = float(chunk[i]), float(r[i])
+            grids.append(chunk)
+            rms.append(angle_error_quantised(a, chunk, **kw).rms_rad)
+    best_a, best_r = _pick_worst(np.concatenate(grids), np.concatenate(rms))
     h = 2 * half_width_rad / max(npts - 1, 1)
     best_a, best_r = _refine_worst(a, best_a, best_r, h, kw)
     return best_a % (2 * np.pi), best_r, bound
@@ -1151,12 +1185,9 @@ def scan_worst_angle(amplitude_v, *, phases, adc_bits, full_scale_v, enob_loss=0
     near = np.arcsin(np.clip(np.linspace(-span, span, int(min(max_points // 8, 2 * 48 * 32 + 1))), -1, 1))
     grid = np.concatenate([np.linspace(0.0, 2.0 * np.pi, 4096, endpoint=False)]
                           + [near + k * np.pi / 2 for k in range(4)])
-    best_a, best_r = 0.0, -1.0
-    for chunk in np.array_split(grid, max(1, grid.size // 4096)):
-        r = angle_error_quantised(a, chunk, **kw).rms_rad
-        i = int(np.argmax(r))
-        if r[i] > best_r:
-            best_a, best_r = float(chunk[i]), float(r[i])
+    rms = np.concatenate([angle_error_quantised(a, chunk, **kw).rms_rad
+                          for chunk in np.array_split(grid, max(1, grid.size // 4096))])
+    best_a, best_r = _pick_worst(grid, rms)
     h = 2 * span / max(near.size - 1, 1)
     best_a, best_r = _refine_worst(a, best_a, best_r, h, kw)
     return best_a % (2 * np.pi), best_r

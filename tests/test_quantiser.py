@@ -249,3 +249,34 @@ def test_baseline_quiet_floors_simulate_meets_and_agrees():
             assert (sim + SE * se <= target) if meets else (sim - SE * se > target)
             if bits == 17:
                 assert abs(sim - case.achieved_sigma_rad) <= SE * se + 2e-3 * case.achieved_sigma_rad
+
+
+# ---------------------------------------------------------------------------------------
+# The worst of scanned angles does not hinge on a last-digit tie
+
+
+def test_worst_index_breaks_round_off_ties_by_the_smallest_angle():
+    from gyrocalc.quantiser import worst_index
+
+    angles = np.radians([315.0, 45.0, 135.0, 225.0])
+    base = np.array([2.0, 1.0, 2.0, 1.0])  # 135 and 315 deg equally bad, as for r > 0
+    for eps in (-4e-16, 0.0, 4e-16):  # either one larger by round-off
+        rms = base * np.array([1.0 + eps, 1.0, 1.0, 1.0])
+        assert worst_index(angles, rms) == 2  # 135 deg, whichever round-off made larger
+    # a real difference (1e-6 relative, far above the 1e-9 tie tolerance) decides
+    assert worst_index(angles, base * np.array([1.0 + 1e-6, 1, 1, 1])) == 0
+    # angles are compared mod 2 pi: -45 deg is 315 deg
+    assert worst_index(np.radians([-45.0, 135.0]), [1.0, 1.0]) == 1
+
+
+def test_scan_worst_angle_is_the_same_under_round_off_perturbations():
+    """The README's sine example has two equally bad angles (135 and 315 deg); the scan
+    must return the same one however the last digits of the RMS errors fall."""
+    from gyrocalc.chain import sine_phases
+    from gyrocalc.quantiser import scan_worst_angle
+
+    ph = sine_phases(32, 1.0 / 32, 0.0)  # 32 samples per carrier period
+    # 1.6 LSB of noise per sample: dithered, the error is (s/A) sqrt(1 - r sin 2 alpha)
+    kw = dict(phases=ph, adc_bits=12, full_scale_v=2.5, noise_v=2e-3, correlation=0.2, channel_noise_ratio=1.0)
+    alpha, _ = scan_worst_angle(0.2, **kw)
+    assert math.degrees(alpha) == pytest.approx(135.0, abs=0.01)

@@ -12,8 +12,16 @@ import gyrocalc.montecarlo
 from gyrocalc.readout import SimulationResult, simulate_readout
 
 # ---------------------------------------------------------------------------------------
-# 1. The crest default is pinned bit for bit to the implementation before the move to
-#    gyrocalc.readout (montecarlo.simulate_readout at commit 6041fea), same seeds.
+# 1. The crest default is pinned to the implementation before the move to
+#    gyrocalc.readout (montecarlo.simulate_readout at commit 6041fea), same seeds. The
+#    random stream (PCG64, numpy's normal generator) is the same on every platform; the
+#    sines, cosines and arctangents are not bit for bit (SIMD or libm variants differ in
+#    the last ulp), so the pins hold within the round-off those can cause: each estimate
+#    is an angle of at most pi computed to a few ulps, and a mean or a standard deviation
+#    over the trials moves by about that much, a few eps * pi absolute (atol below is
+#    ~140 eps pi). A code flip (a sample within an ulp of a threshold) would move a
+#    result by ~LSB/trials, far beyond the tolerance: it is as improbable as it is on the
+#    machine that made the pins (~1e-13 per sample).
 
 _PINNED_CASES = {
     # dithered, M = 1, correlated noise, unequal channels
@@ -52,16 +60,22 @@ _PINNED = {
 }
 
 
+#: absolute tolerance of the pins: ~140 eps * pi, round-off of angles up to pi [rad]
+_PIN_ATOL = 1e-13
+
+
 def test_crest_default_reproduces_pinned_numbers():
     for name, kw in _PINNED_CASES.items():
         kw = dict(kw)
         res = simulate_readout(kw.pop("amplitude_v"), kw.pop("angles_rad"), **kw)
         pin = _PINNED[name]
         for field in ("mean_rad", "std_rad", "rms_rad", "rms_se_rad"):
-            got = [float(x).hex() for x in np.asarray(getattr(res, field)).ravel()]
-            assert got == pin[field], (name, field)  # exact: bit for bit
+            got = np.asarray(getattr(res, field)).ravel()
+            want = np.array([float.fromhex(x) for x in pin[field]])
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=_PIN_ATOL, err_msg=f"{name} {field}")
+        # a fraction of whole samples: counts, the same on every machine
         assert res.clipped_fraction == pin["clipped"]
-        assert res.worst_rms_rad.hex() == pin["worst"]
+        np.testing.assert_allclose(res.worst_rms_rad, float.fromhex(pin["worst"]), rtol=1e-9, atol=_PIN_ATOL)
 
 
 def test_montecarlo_reexports_the_simulator():
