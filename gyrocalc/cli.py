@@ -224,9 +224,14 @@ def _inputs() -> list:
     return [f for f in files if f]
 
 
+def _to_stdout(output) -> bool:
+    """Whether an output option means standard output: not given, or ``-``."""
+    return output is None or output == "-"
+
+
 def _emit(text: str, output: str | None, option: str = "-o") -> None:
-    """Write machine-readable output to a file (atomically, see gyrocalc._io) or stdout."""
-    if output:
+    """Write machine-readable output to a file (atomically, see gyrocalc._io) or stdout (``-`` too)."""
+    if not _to_stdout(output):
         from ._io import write_atomic
 
         _notes(write_atomic(output, text, option=option, inputs=_inputs()))
@@ -279,7 +284,7 @@ def _output_format(command: str, fmt, output, formats, default: str):
 
     from .errors import GyrocalcError
 
-    if not output:
+    if _to_stdout(output):
         return fmt or default
     target = _check_output(output, "-o")
     suffix = Path(str(output)).suffix.lower()
@@ -306,7 +311,7 @@ def _output(fmt: str, output, *, table=None, data=None, csv=None) -> None:
     """Emit a command's result: ``table(console)`` renders it, ``data`` is its JSON/YAML
     mapping, ``csv()`` gives its flat ``(rows, keys)``; to ``output`` (atomically) or stdout."""
     if fmt == "table":
-        if output:
+        if not _to_stdout(output):
             from .report import render_text
 
             _emit(render_text(lambda _, console: table(console), None), output)
@@ -333,7 +338,7 @@ def _set_option(example: str):
 
 _SET = _set_option("--set correlation=0.5 or --set design.adc_bits=16")
 _OUTPUT = click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
-                       help="Write to this file (atomically) instead of stdout.")
+                       help="Write to this file (atomically) instead of stdout (`-`: stdout).")
 
 #: the help of a command's spec file argument (``-``: standard input)
 _STDIN_NOTE = "`-` reads the file from standard input."
@@ -945,8 +950,9 @@ _PROGRESS_MIN_POINTS = 200_000
 
 
 def _check_output(path, option: str):
-    """An output's target, checked before any work (folder, kind of file, not an input)."""
-    if not path:
+    """An output's target, checked before any work (folder, kind of file, not an input);
+    ``None`` for standard output (the option not given, or ``-``)."""
+    if _to_stdout(path):
         return None
     from ._io import resolve_output
 
@@ -969,7 +975,7 @@ def _require_matplotlib():
 @main.command()
 @click.argument("sweep_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
-              help="Write the rows to this file (atomically) instead of stdout.")
+              help="Write the rows to this file (atomically) instead of stdout (`-`: stdout).")
 @click.option("--format", "fmt", type=click.Choice(_SWEEP_FORMATS, case_sensitive=False), default=None,
               help="Row format (any case): CSV with a header, a JSON array, one JSON object per line, a "
                    "YAML list, or a table of the main columns (at most 10000 points). Default: from -o FILE's "
@@ -991,11 +997,14 @@ def sweep(sweep_file, output, fmt, plot_file, overrides, **flags):
     from .quantiser import TABLE_RTOL
     from .sweep import CHUNK_SIZE, DITHER_SEARCH_MAX_POINTS, sweep_from_document
 
+    if plot_file == "-":  # a PNG, SVG or PDF is no use on a terminal or in a pipe of rows
+        raise GyrocalcError("--plot -: a plot is not written to standard output; give a .png, .svg or .pdf "
+                            "file name")
     targets = [_check_output(output, "-o"), _check_output(plot_file, "--plot")]
-    if all(targets) and targets[0].kind != "stream" and targets[0].path == targets[1].path:
+    if all(targets) and targets[0].kind != "stream" and targets[0].same_file(targets[1]):
         raise GyrocalcError(f"-o {output} and --plot {plot_file} are the same file; give two names")
     # rows on the terminal beside a plot: the table, not pages of CSV
-    implicit_table = plot_file is not None and not output and fmt is None
+    implicit_table = plot_file is not None and output is None and fmt is None
     fmt = _output_format("sweep", fmt, output, _SWEEP_FORMATS, "table" if implicit_table else "csv")
     if plot_file:
         from pathlib import Path
@@ -1129,9 +1138,10 @@ def _sweep_table_columns(sw) -> list:
 @click.argument("design_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @_format_option(["table", "json", "yaml"], "table", "Report format")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
-              help="Write the report to this file (atomically) instead of stdout.")
+              help="Write the report to this file (atomically) instead of stdout (`-`: stdout).")
 @click.option("--junit-xml", "junit", type=click.Path(dir_okay=False, writable=True),
-              help="Also write a JUnit XML report (one test case per check per file).")
+              help="Also write a JUnit XML report (one test case per check per file); `-`: to standard "
+                   "output, in place of the report unless -o FILE is given.")
 @_SET
 @_query_options
 def check(design_files, fmt, output, junit, overrides, **flags):
@@ -1147,9 +1157,12 @@ def check(design_files, fmt, output, junit, overrides, **flags):
     from .checks import check_design, design_from_document
     from .report import LoadError
 
+    junit_stdout = junit == "-"
+    if junit_stdout and output == "-":
+        raise GyrocalcError("-o - and --junit-xml -: both would go to standard output; write one of them to a file")
     fmt = _output_format("check", fmt, output, ("table", "json", "yaml"), "table")
     targets = [_check_output(output, "-o"), _check_output(junit, "--junit-xml")]
-    if all(targets) and "stream" not in (targets[0].kind, targets[1].kind) and targets[0].path == targets[1].path:
+    if all(targets) and "stream" not in (targets[0].kind, targets[1].kind) and targets[0].same_file(targets[1]):
         raise GyrocalcError(f"-o {output} and --junit-xml {junit} are the same file; give two names")
     show_tb = click.get_current_context().find_root().params.get("traceback", False)
     results = []  # DesignReport or LoadError, in the order of the files
@@ -1175,15 +1188,18 @@ def check(design_files, fmt, output, junit, overrides, **flags):
 
     data = {"passed": len(reports) == len(results) and all(r.passed for r in reports),
             "designs": [r.as_dict() for r in reports]}
+    xml = junit_xml(results) if junit else None
     # the report file and the JUnit XML are committed together: both or neither
     with Outputs() as out:
-        if junit:
-            out.write(targets[1], lambda fh: fh.write(junit_xml(results)))
-        if output:
+        if targets[1] is not None:
+            out.write(targets[1], lambda fh: fh.write(xml))
+        if targets[0] is not None:
             text = render_text(check_table, reports) if fmt == "table" else dumps(data, fmt)
             out.write(targets[0], lambda fh: fh.write(text))
     _notes(out.notes)
-    if not output:
+    if junit_stdout:  # the XML is standard output's (then -o is a file, or not given)
+        click.echo(xml, nl=False)
+    elif targets[0] is None:
         _output(fmt, None, table=lambda console: check_table(reports, console), data=data)
     if len(reports) < len(results):
         return ExitStatus.BAD_INPUT

@@ -638,6 +638,26 @@ class LoadError:
     message: str
 
 
+def _xml_safe(text) -> str:
+    """``text`` with every character XML 1.0 does not allow written as a backslash escape.
+
+    Control characters (``\\x01``, ``\\x1b``) become ``\\x01``, ``\\x1b``; a lone
+    surrogate that stands for an undecodable byte of a file name (Python's
+    surrogateescape, ``b'\\xff'`` -> ``'\\udcff'``) becomes that byte's ``\\xff``; any other
+    lone surrogate and U+FFFE/U+FFFF become ``\\uXXXX``. Tab, newline and carriage return
+    are kept.
+    """
+    import re
+
+    def escape(m) -> str:
+        c = ord(m.group())
+        if 0xDC80 <= c <= 0xDCFF:
+            return f"\\x{c - 0xDC00:02x}"
+        return f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}"
+
+    return re.sub("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]", escape, str(text))
+
+
 def junit_xml(reports) -> str:
     """JUnit XML: one ``testsuite`` per design file, one ``testcase`` per check.
 
@@ -645,10 +665,12 @@ def junit_xml(reports) -> str:
     margin; GitLab, Jenkins and GitHub test reporters read this format. A
     :class:`LoadError` among ``reports`` (a file that did not load) is a suite of its
     own with one ``load`` test case holding an ``error`` element. Suites keep the order
-    of ``reports``.
+    of ``reports``. The XML is well-formed for any file name and message: characters
+    XML 1.0 does not allow are backslash escapes (see :func:`_xml_safe`).
     """
     import xml.etree.ElementTree as ET
 
+    x = _xml_safe
     checked = [r for r in reports if not isinstance(r, LoadError)]
     total = sum(len(r.checks) for r in checked) + (len(reports) - len(checked))
     failures = sum(not c.passed for r in checked for c in r.checks)
@@ -656,27 +678,28 @@ def junit_xml(reports) -> str:
                       errors=str(len(reports) - len(checked)), time="0")
 
     for rep in reports:
-        stem = Path(rep.source).stem.replace(".", "_")
+        source = x(rep.source)
+        stem = x(Path(rep.source).stem.replace(".", "_"))
         if isinstance(rep, LoadError):
-            suite = ET.SubElement(root, "testsuite", name=rep.source, tests="1", failures="0", errors="1",
+            suite = ET.SubElement(root, "testsuite", name=source, tests="1", failures="0", errors="1",
                                   skipped="0", time="0")
             case = ET.SubElement(suite, "testcase", classname=f"gyrocalc.check.{stem}", name="load",
-                                 time="0", file=rep.source)
-            ET.SubElement(case, "error", message=rep.message, type=rep.type).text = rep.message
+                                 time="0", file=source)
+            ET.SubElement(case, "error", message=x(rep.message), type=x(rep.type)).text = x(rep.message)
             continue
-        suite = ET.SubElement(root, "testsuite", name=rep.source, tests=str(len(rep.checks)),
+        suite = ET.SubElement(root, "testsuite", name=source, tests=str(len(rep.checks)),
                               failures=str(sum(not c.passed for c in rep.checks)), errors="0",
                               skipped="0", time="0")
         for c in rep.checks:
-            case = ET.SubElement(suite, "testcase", classname=f"gyrocalc.check.{stem}", name=c.name,
-                                 time="0", file=rep.source)
+            case = ET.SubElement(suite, "testcase", classname=f"gyrocalc.check.{stem}", name=x(c.name),
+                                 time="0", file=source)
             numbers = (f"value {c.value:.6g} {c.unit}, limit {c.limit:.6g} {c.unit}, "
                        f"margin {c.margin_db:+.2f} dB")
             if c.passed:
-                ET.SubElement(case, "system-out").text = f"{numbers}: {c.message}"
+                ET.SubElement(case, "system-out").text = x(f"{numbers}: {c.message}")
             else:
-                fail = ET.SubElement(case, "failure", message=f"{c.name} failed: {numbers}", type="CheckFailed")
-                fail.text = c.message
+                fail = ET.SubElement(case, "failure", message=x(f"{c.name} failed: {numbers}"), type="CheckFailed")
+                fail.text = x(c.message)
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
