@@ -48,7 +48,7 @@ from pathlib import Path
 
 from .errors import GyrocalcError
 
-__all__ = ["OutputTarget", "resolve_output", "Outputs", "write_atomic", "stale_parts", "part_stem"]
+__all__ = ["OutputTarget", "resolve_output", "Outputs", "write_atomic", "stale_parts", "part_stem", "display_name"]
 
 _STREAM_PREFIXES = ("/dev/stdout", "/dev/stderr", "/dev/fd/", "/proc/self/fd/")
 
@@ -173,6 +173,29 @@ def resolve_output(path, option: str = "-o", inputs=()) -> OutputTarget:
                             "devices such as /dev/null")
     return OutputTarget(given, real, "file", stat.S_IMODE(st.st_mode), st.st_uid, st.st_gid, st.st_nlink,
                         option=option, ident=(st.st_dev, st.st_ino))
+
+
+def display_name(name) -> str:
+    """A file name as reports and tables show it: printable and encodable in UTF-8.
+
+    A lone surrogate that stands for an undecodable byte (Python's surrogateescape: a
+    file name ``b'design-\\xff.yaml'`` is ``'design-\\udcff.yaml'``) is written as that
+    byte's escape ``\\xff``, any other lone surrogate as ``\\uXXXX``, and a control
+    character (C0, DEL, C1: ``\\x1b`` would drive the terminal) as ``\\xNN``. Any other
+    name is returned as it is.
+    """
+    text = os.fsdecode(name) if isinstance(name, bytes) else str(name)
+
+    def escape(m) -> str:
+        c = ord(m.group())
+        if 0xDC80 <= c <= 0xDCFF:
+            return f"\\x{c - 0xDC00:02x}"
+        return f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}"
+
+    return _UNSHOWABLE.sub(escape, text)
+
+
+_UNSHOWABLE = re.compile("[\x00-\x1f\x7f-\x9f\ud800-\udfff]")
 
 
 def _block_signals():

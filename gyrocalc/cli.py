@@ -463,8 +463,10 @@ def _document(spec_file, overrides, flags: dict, *, query: bool = True, design: 
         data, where = {}, SourceMap("command line", {(): ("command line", None)})
         source = "command line"
     else:
+        from ._io import display_name
+
         data, where = load_document(spec_file)
-        source = where.file
+        source = display_name(where.file)  # reports show a name with control bytes or non-UTF-8 bytes escaped
     data = apply_overrides(data, where, overrides)
     in_design = design and isinstance(data.get("design"), dict)
     for name, path, _ in _QUERY_FLAGS:
@@ -1176,7 +1178,10 @@ def check(design_files, fmt, output, junit, overrides, **flags):
             if show_tb:
                 raise
             click.echo(f"error: {exc}", err=True)
-            results.append(LoadError("<stdin>" if str(path) == "-" else str(path), type(exc).__name__, str(exc)))
+            from ._io import display_name
+
+            results.append(LoadError("<stdin>" if str(path) == "-" else display_name(path), type(exc).__name__,
+                                     str(exc)))
             continue
         results.append(check_design(spec, design, source=source))
     reports = [r for r in results if not isinstance(r, LoadError)]

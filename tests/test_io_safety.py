@@ -33,11 +33,11 @@ def run(*args, **kw):
     return CliRunner().invoke(main, [str(a) for a in args], **kw)
 
 
-def gyrocalc(*args, cwd=None):
+def gyrocalc(*args, env=None):
     """The CLI of this tree in a subprocess; ``args`` may be bytes (non-UTF-8 file names)."""
     argv = [a if isinstance(a, bytes) else str(a) for a in args]
-    return subprocess.run([sys.executable, "-m", "gyrocalc", *argv], env=ENV, capture_output=True, cwd=cwd,
-                          timeout=120)
+    return subprocess.run([sys.executable, "-m", "gyrocalc", *argv], env={**ENV, **(env or {})},
+                          capture_output=True, timeout=120)
 
 
 def one_line(r, *parts):
@@ -362,7 +362,10 @@ def test_check_reports_for_a_name_with_control_characters(tmp_path):
     assert [s.get("name") for s in root] == [str(tmp_path / "ctl\\x01\\x1b.yaml"),
                                              str(tmp_path / "broken\\x02.yaml")]
     assert root.get("failures") != "0" and root.get("errors") == "1"
-    assert yaml.safe_load((tmp_path / "r.yaml").read_text())["designs"][0]["source"] == str(design)
+    shown = str(tmp_path / "ctl\\x01\\x1b.yaml")                  # the name as reports show it
+    assert yaml.safe_load((tmp_path / "r.yaml").read_text())["designs"][0]["source"] == shown
+    r = gyrocalc("check", design)                                   # the table: no raw escape to the terminal
+    assert r.returncode == 1 and shown.encode() in r.stdout and b"\x1b" not in r.stdout, r.stdout
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="file names of arbitrary bytes: Linux file systems")
@@ -379,19 +382,22 @@ def test_check_reports_for_a_name_that_is_not_utf8(tmp_path):
     assert r.exit_code == 0, r.output
     root = ET.parse(tmp_path / "j.xml").getroot()
     assert [s.get("name") for s in root] == [shown] and root.get("failures") == "0"
-    assert json.loads((tmp_path / "r.json").read_text())["designs"][0]["source"] == name
+    assert json.loads((tmp_path / "r.json").read_text())["designs"][0]["source"] == shown
     for out in ("r.yaml", "r.txt"):
         r = run("check", name, "-o", tmp_path / out)
         assert r.exit_code == 0, (out, r.output)
         (tmp_path / out).read_text(encoding="utf-8")               # valid UTF-8
-    assert "design-\\udcff.yaml" in (tmp_path / "r.txt").read_text(encoding="utf-8")
+    assert shown in (tmp_path / "r.txt").read_text(encoding="utf-8")
     broken = os.fsencode(tmp_path) + b"/broken-\xff.yaml"
     with open(broken, "wb") as fh:
         fh.write(b"x: [\n")
     r = run("check", os.fsdecode(broken), "--junit-xml", tmp_path / "j2.xml")
     assert r.exit_code == 2 and r.stderr.startswith("error: ") and len(r.stderr.splitlines()) == 1, r.output
     assert ET.parse(tmp_path / "j2.xml").getroot().find(".//error") is not None
-    # a real process: the name as bytes in argv, the report on a UTF-8 pipe
-    r = gyrocalc("check", raw, "--junit-xml", "-")
+    # a real process: the name as bytes in argv, the reports on a strict UTF-8 stdout
+    strict = {"PYTHONIOENCODING": "utf-8"}
+    r = gyrocalc("check", raw, "--junit-xml", "-", env=strict)
     assert r.returncode == 0 and b"Traceback" not in r.stderr, r.stderr
     assert [s.get("name") for s in ET.fromstring(r.stdout)] == [shown]
+    r = gyrocalc("check", raw, env=strict)
+    assert r.returncode == 0 and b"Traceback" not in r.stderr and shown.encode() in r.stdout, r.stderr
