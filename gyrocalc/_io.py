@@ -216,11 +216,15 @@ def _unblock_signals(old) -> None:
 
 
 def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists; a PID beyond the system's range counts as alive
+    (so that a part naming it, which this tool cannot have made, is left alone)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
+        return True
+    except (OverflowError, ValueError, OSError):
         return True
     return True
 

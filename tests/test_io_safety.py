@@ -78,6 +78,7 @@ def test_cleanup_leaves_look_alike_files_alone(tmp_path):
         f".out.json.bak.gyrocalc-{pid}-0123456789abcdef.part": "another target's part",
         f".out.json.gyrocalc-{pid}-0123456789abcdef.part.txt": "another suffix",
         f".out.json.gyrocalc-{os.getpid()}-0123456789abcdef.part": "a live process's part",
+        ".out.json.gyrocalc-9999999999-0123456789abcdef.part": "a PID beyond any system's range",
     }
     for name, text in keep.items():
         (tmp_path / name).write_text(text)
