@@ -1160,8 +1160,9 @@ def check(design_files, fmt, output, junit, overrides, **flags):
     from .report import LoadError
 
     junit_stdout = junit == "-"
-    if junit_stdout and output == "-":
-        raise GyrocalcError("-o - and --junit-xml -: both would go to standard output; write one of them to a file")
+    if junit_stdout and output in ("-", "/dev/stdout", "/dev/fd/1", "/proc/self/fd/1"):
+        raise GyrocalcError(f"-o {output} and --junit-xml -: both would go to standard output; write one of them "
+                            "to a file")
     fmt = _output_format("check", fmt, output, ("table", "json", "yaml"), "table")
     targets = [_check_output(output, "-o"), _check_output(junit, "--junit-xml")]
     if all(targets) and "stream" not in (targets[0].kind, targets[1].kind) and targets[0].same_file(targets[1]):

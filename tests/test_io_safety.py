@@ -262,9 +262,11 @@ def test_junit_xml_dash_prints_the_xml(tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.json"]
 
 
-def test_both_reports_on_standard_output_is_an_error(tmp_path, monkeypatch):
+@pytest.mark.parametrize("output", ["-", "/dev/stdout"])
+def test_both_reports_on_standard_output_is_an_error(tmp_path, monkeypatch, output):
     monkeypatch.chdir(tmp_path)
-    one_line(run("check", PASS, "-o", "-", "--junit-xml", "-"), "-o -", "--junit-xml -", "standard output")
+    one_line(run("check", PASS, "-o", output, "--junit-xml", "-"), f"-o {output}", "--junit-xml -",
+             "standard output")
     assert list(tmp_path.iterdir()) == []
 
 
