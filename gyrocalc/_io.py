@@ -78,6 +78,9 @@ class OutputTarget:
         (written directly: standard streams, character devices, fifos).
     mode : int or None
         Permission bits of an existing file.
+    ident : tuple of int or None
+        ``(st_dev, st_ino)`` of an existing file (what :meth:`same_file` compares);
+        ``None`` for a new file or a named standard stream.
     """
 
     given: str
