@@ -23,6 +23,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
 BASELINE = str(CONFIGS / "hrg-baseline.yaml")
 SWEEP = str(CONFIGS / "sweep-noise-floor.yaml")
+#: a sweep of 36 points that needs no search of the real quantiser (about 1 s): for the
+#: tests of files, pipes and streams, which need a sweep's output, not its numbers
+QUICK_SWEEP = str(Path(__file__).parent / "data" / "sweep-quick.yaml")
 DESIGN_PASS = str(CONFIGS / "design-pass.yaml")
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
@@ -302,7 +305,7 @@ def test_output_to_a_fifo_is_written_not_replaced(tmp_path):
     reader = threading.Thread(target=read)
     reader.start()
     try:
-        r = gyrocalc("sweep", SWEEP, "-o", fifo, timeout=60)
+        r = gyrocalc("sweep", QUICK_SWEEP, "-o", fifo, timeout=60)
     finally:
         if reader.is_alive():  # unblock the reader if the writer never opened the fifo
             with open(fifo, "w"):
@@ -343,11 +346,11 @@ def test_full_disk_is_one_line_exit_2(tmp_path):
     out = tmp_path / "rows.csv"
     png = tmp_path / "bits.png"
     png.symlink_to("/dev/full")  # a plot name that is a full disk
-    r = gyrocalc("sweep", SWEEP, "-o", out, "--plot", png, timeout=120)
+    r = gyrocalc("sweep", QUICK_SWEEP, "-o", out, "--plot", png, timeout=120)
     assert r.stderr == f"error: --plot {png}: cannot write: No space left on device\n"
     # three full disks at once (-o, --plot and stdout): still one line, exit 2
     with open("/dev/full", "w") as full:
-        r = subprocess.run([sys.executable, "-m", "gyrocalc", "sweep", SWEEP, "-o", "/dev/full", "--plot", png],
+        r = subprocess.run([sys.executable, "-m", "gyrocalc", "sweep", QUICK_SWEEP, "-o", "/dev/full", "--plot", png],
                            env=ENV, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
     one_line_error(r, "error: -o /dev/full: cannot write: No space left on device")
     assert r.returncode == 2 and not out.exists() and not list(tmp_path.glob("*.part"))
@@ -371,7 +374,7 @@ class _FullStream:
 
 
 @pytest.mark.parametrize("args", [["solve", BASELINE], ["solve", BASELINE, "--format", "json"],
-                                  ["sweep", SWEEP], ["check", DESIGN_PASS], ["schema"]])
+                                  ["sweep", QUICK_SWEEP], ["check", DESIGN_PASS], ["schema"]])
 def test_enospc_on_stdout_via_a_fake_stream(monkeypatch, capsys, args):
     monkeypatch.setattr(sys, "stdout", _FullStream())
     code = main.main(args, standalone_mode=False)
@@ -393,7 +396,7 @@ def test_plot_failure_writes_no_rows(tmp_path, monkeypatch):
     monkeypatch.setattr(report, "plot_sweep", broken)
     out, png = tmp_path / "rows.csv", tmp_path / "bits.png"
     out.write_text("previous\n")
-    r = run("sweep", SWEEP, "-o", out, "--plot", png)
+    r = run("sweep", QUICK_SWEEP, "-o", out, "--plot", png)
     one_line_error(r, "the plot failed")
     assert out.read_text() == "previous\n" and not png.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rows.csv"]
@@ -443,7 +446,7 @@ def test_leftover_part_of_a_killed_run_is_removed_and_reported(tmp_path):
     proc.kill()
     proc.communicate(timeout=60)
     assert parts[0].exists()  # SIGKILL cannot be caught
-    r = run("sweep", SWEEP, "-o", out)
+    r = run("sweep", QUICK_SWEEP, "-o", out)
     assert r.exit_code == 0
     assert f"note: removed {parts[0]}, left by an interrupted run" in r.stderr
     assert not list(tmp_path.glob("*.part")) and out.read_text().startswith("noise_floor_db")
@@ -455,7 +458,7 @@ def test_leftover_part_of_a_killed_run_is_removed_and_reported(tmp_path):
 
 @pytest.mark.parametrize("args,status", [
     (["solve", BASELINE], 0), (["solve", BASELINE, "--format", "json"], 0), (["solve", BASELINE, "--format", "csv"], 0),
-    (["solve", BASELINE, "--format", "yaml"], 0), (["sweep", SWEEP], 0), (["sweep", SWEEP, "--format", "jsonl"], 0),
+    (["solve", BASELINE, "--format", "yaml"], 0), (["sweep", QUICK_SWEEP], 0), (["sweep", QUICK_SWEEP, "--format", "jsonl"], 0),
     (["check", DESIGN_PASS], 0), (["check", DESIGN_PASS, "--format", "json"], 0),
     (["check", str(CONFIGS / "design-fail.yaml")], 1), (["schema"], 0),
     (["error", "--u1", "1 V", "--u2", "1 V", "--sigma", "1 mV", "--method", "linear"], 0),
