@@ -11,6 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "run.py"
 
 
+@pytest.mark.slow
 def test_benchmarks_quick(tmp_path):
     pytest.importorskip("uncertainties")
     out = tmp_path / "bench.json"

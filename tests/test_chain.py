@@ -201,6 +201,7 @@ def test_crest_phases_through_the_chord_bound_equal_the_torus_bound():
     assert list(m_nodes) == [16.0] and list(a) == [1.0] and g == 1 / 16 and w1 == 1.0
 
 
+@pytest.mark.slow
 def test_simulator_agrees_with_the_budget_for_both_schemes_dithered():
     # f0 = 1 kHz, f_s = 32 kHz (sine) or 2 kHz (crest), f_e = 500 Hz: M = 64 (sine), 4 (crest);
     # per-sample noise ~2 LSB: the classical (exact there) budget holds

@@ -108,6 +108,7 @@ def test_simulate_cli_dithered_agrees():
         assert row["rms_over_angles_rad"] == pytest.approx(row["predicted_rms_over_angles_rad"], rel=0.05)
 
 
+@pytest.mark.slow
 def test_simulate_cli_undithered_agrees_with_the_real_quantiser():
     # -120 dBFS = 2.5 uV against a 1.22 mV LSB: the error is set by the quantiser's
     # staircase, a deterministic function of angle. LSB/sqrt(12) predicts
@@ -152,6 +153,7 @@ def test_solve_exact_coverage_target_uses_the_exact_quantile():
     assert c.achieved_angle_error_rad <= t
 
 
+@pytest.mark.slow
 def test_simulate_defaults_to_the_first_reachable_floor_and_solved_bits():
     rot = str(Path(BASELINE).parent / "hrg-rotation.yaml")
     r = run("simulate", rot, "--angles", "8", "--trials", "50", "--format", "json")

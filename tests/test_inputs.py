@@ -264,6 +264,7 @@ def sim_json(*args):
     return json.loads(r.stdout)
 
 
+@pytest.mark.slow
 def test_flags_patch_simulate():
     flagged = sim_json(BASELINE, "--amplitude", "1 V..2 V", "--noise-floor", "-100 dB", "--correlation", "0.5")
     by_set = sim_json(BASELINE, "--set", "amplitude={min: 1 V, max: 2 V}", "--set", "correlation=0.5",
@@ -285,7 +286,8 @@ def test_simulate_noise_floor_sets_a_design_files_noise():
 
 @pytest.mark.parametrize("command,path,extra", [
     ("solve", BASELINE, ()), ("sweep", SWEEP, ()), ("check", DESIGN_PASS, ()),
-    ("simulate", DESIGN_PASS, SIM), ("simulate", BASELINE, SIM),
+    pytest.param("simulate", DESIGN_PASS, SIM, marks=pytest.mark.slow),
+    pytest.param("simulate", BASELINE, SIM, marks=pytest.mark.slow),
 ])
 def test_dash_reads_stdin_like_the_file(command, path, extra):
     from_file = run(command, path, *extra, "--format", "json")
@@ -457,6 +459,7 @@ def test_api_check_a_file_a_mapping_and_overrides():
         gyrocalc.check(doc, ["design.adc_bits=99"])
 
 
+@pytest.mark.slow
 def test_api_sweep_returns_the_rows_of_the_command():
     import numpy as np
 

@@ -117,7 +117,17 @@ def test_the_readme_marks_its_outputs():
     assert len(COMMANDS) >= 15
 
 
-@pytest.mark.parametrize("kind, command, status, shown", BLOCKS, ids=[b[1][:70] for b in BLOCKS])
+#: README commands that take more than a few seconds (simulations of hundreds of
+#: trials, and pipelines: a new process rebuilds the real quantiser's table): slow tier
+_HEAVY = re.compile(r"--trials [1-9]\d{2,}|\|")
+
+
+def _tiered(items, command_of):
+    return [pytest.param(*it, marks=pytest.mark.slow) if _HEAVY.search(command_of(it)) else it for it in items]
+
+
+@pytest.mark.parametrize("kind, command, status, shown", _tiered(BLOCKS, lambda b: b[1]),
+                         ids=[b[1][:70] for b in BLOCKS])
 def test_shown_output_is_the_output(kind, command, status, shown):
     r = _run(command, ROOT)
     assert r.returncode == status, (command, r.returncode, r.stderr[-2000:])
@@ -140,7 +150,7 @@ def scratch(tmp_path_factory):
     return d
 
 
-@pytest.mark.parametrize("command, status", COMMANDS, ids=[c[0][:70] for c in COMMANDS])
+@pytest.mark.parametrize("command, status", _tiered(COMMANDS, lambda c: c[0]), ids=[c[0][:70] for c in COMMANDS])
 def test_usage_examples_run(command, status, scratch):
     needs_plot = "--plot" in command
     if needs_plot:

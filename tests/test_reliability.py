@@ -681,6 +681,7 @@ BATCH = 10
 DOCUMENT = st.tuples(st.sampled_from(sorted(BASES)), mutations(ALL_PATHS), TEXT_TRANSFORMS)
 
 
+@pytest.mark.slow
 @settings(max_examples=FUZZ_EXAMPLES // BATCH, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(docs=st.lists(DOCUMENT, min_size=BATCH, max_size=BATCH))

@@ -88,6 +88,7 @@ def _agrees(k, got, want, table):
     return got == pytest.approx(want, rel=1e-11, abs=0)
 
 
+@pytest.mark.slow
 def test_rows_equal_solve_on_the_same_points(tmp_path):
     path = write(tmp_path, GRID)
     sw = load_sweep(path)
@@ -112,6 +113,7 @@ def test_rows_equal_solve_on_the_same_points(tmp_path):
     assert feasible_seen == {True, False}  # the picks cover both kinds of rows
 
 
+@pytest.mark.slow
 def test_csv_rows_equal_solve(tmp_path):
     """The same through the command and its CSV text (12 significant digits)."""
     path = write(tmp_path, GRID)
