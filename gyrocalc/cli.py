@@ -790,8 +790,10 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
         if case is None or not case.feasible:
             from .errors import SpecError
 
+            from .report import floor_needed
+
             where = f"at {nf:g} dB" if noise_floor else "at any of the spec's noise floors"
-            raise SpecError(f"the target is not reachable {where} (limit {cases[0].noise_floor_required_db:.1f} dB); "
+            raise SpecError(f"the target is not reachable {where}: {floor_needed(cases[0], 'dB')}; "
                             "give --adc-bits to simulate anyway", file="--adc-bits")
         nf, adc_bits = case.noise_floor_db, case.adc_bits
     g = spec.front_end.gain

@@ -216,6 +216,20 @@ def _print_table(t, console, drop=()) -> None:
                       "has them)[/]")
 
 
+def floor_needed(case, ref: str) -> str:
+    """What an infeasible case needs of the noise floor, in words.
+
+    ``noise_floor_required_db`` is None where no floor would do: the ADC's own noise
+    (its SNR, noise density or noise voltage) alone exceeds the allowed noise, and the
+    SNR that an ADC would need there says by how much.
+    """
+    if case.noise_floor_required_db is not None:
+        return f"needs a floor below {case.noise_floor_required_db:.1f} {ref}"
+    snr = case.adc_snr_required_db
+    return ("no floor meets the target: the ADC's own noise alone exceeds the allowed noise"
+            + (f" (it needs an SNR of at least {snr:.1f} dBFS)" if snr is not None else ""))
+
+
 def solution_table(sol, console) -> None:
     """Render a :class:`gyrocalc.budget.Solution` on a rich console."""
     from rich.table import Table
@@ -290,8 +304,8 @@ def solution_table(sol, console) -> None:
             if c.adc_bits_with_dither is not None:
                 dithers.append((nf, c))
         else:
-            fix = f"{nf} {ref}: needs a floor below {_n(c.noise_floor_required_db, '.1f')} {ref}"
-            if c.amplitude_min_required_v is not None:
+            fix = f"{nf} {ref}: {floor_needed(c, ref)}"
+            if c.amplitude_min_required_v is not None and c.noise_floor_required_db is not None:
                 fix += f" or A_min above {format_quantity(c.amplitude_min_required_v, 'V')}"
                 if c.amplitude_min_required_v > amp_max:
                     fix += " (more than A_max)"

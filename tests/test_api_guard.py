@@ -1,0 +1,66 @@
+"""Issue 21, the Python API and simulate: argument types and values checked in one place,
+the simulate crash on an ADC whose own noise exceeds the budget, and simulate on a design
+file taking the design's noise as `check` does."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import gyrocalc
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+
+
+def run(*args, stdin=None):
+    return subprocess.run([sys.executable, "-m", "gyrocalc", *args], capture_output=True, text=True,
+                          input=stdin, cwd=ROOT, env={**os.environ, "COLUMNS": "200"}, timeout=600)
+
+
+# ---------------------------------------------------------------------------------------
+# the crash: an ADC whose own noise alone exceeds the budget (no floor limit exists)
+
+_ADC_LIMITED = """\
+target:
+  allan_deviation: {value: 112.5 deg/h, tau: 1 s}
+  angle: rotation
+sensor: {mode_number: 2, angular_gain: 0.277, frequency: 6 kHz}
+amplitude: {min: 20 mV, max: 200 mV}
+correlation: 0.2
+front_end: {gain: 10, noise_density: 20 nV/sqrt(Hz)}
+adc: {full_scale: 2.5 V, sample_rate: 192 kHz, snr: 70 dB}
+readout: {bandwidth: 1 kHz, demodulation: sine}
+"""
+
+
+@pytest.mark.parametrize("fmt", ["table", "json", "yaml", "csv"])
+def test_simulate_on_an_adc_limited_spec_is_a_one_line_error(tmp_path, fmt):
+    spec = tmp_path / "adc-limited.yaml"
+    spec.write_text(_ADC_LIMITED)
+    res = run("simulate", str(spec), "--trials", "100", "--angles", "12", "--format", fmt)
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert "the ADC's own noise alone exceeds the allowed noise" in lines[0]
+    assert "it needs an SNR of at least" in lines[0] and "give --adc-bits" in lines[0]
+
+
+def test_solve_says_what_an_adc_limited_case_needs(tmp_path):
+    spec = tmp_path / "adc-limited.yaml"
+    spec.write_text(_ADC_LIMITED)
+    sol = gyrocalc.solve(spec)
+    case = sol.cases[0]
+    assert not case.feasible and case.noise_floor_required_db is None
+    assert case.adc_snr_required_db > 70.0
+    res = run("solve", str(spec))
+    assert res.returncode == 0, res.stderr
+    assert "needs a floor below —" not in res.stdout
+    assert (f"no floor meets the target: the ADC's own noise alone exceeds the allowed noise (it needs an SNR "
+            f"of at least {case.adc_snr_required_db:.1f} dBFS)") in res.stdout
