@@ -341,8 +341,14 @@ def design_from_document(data: dict, where: SourceMap | None = None) -> tuple[Sp
     return spec, design
 
 
-def _analog_noise(spec: Spec, design: Design) -> float:
-    """Analog noise n of channel 1's envelope estimate at the ADC input. [V rms]"""
+def design_noise_v(spec: Spec, design: Design) -> float:
+    """Analog noise n of channel 1's envelope estimate at the ADC input. [V rms]
+
+    The design's ``noise_density`` times the square root of the noise bandwidth (the
+    read-out timing's, else ``front_end.bandwidth``) and the gain; else its noise floor
+    (the spec's, which :func:`design_from_mapping` set to ``design.noise_floor``). The
+    one rule of `gyrocalc check` and `gyrocalc simulate` on a design file.
+    """
     if design.noise_density is not None:
         t = spec.timing
         bw = t.density_bandwidth_hz if t.timed else spec.front_end.bandwidth
@@ -375,7 +381,7 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
     loss = spec.adc.enob_loss
     c, r = spec.channel_noise_ratio, spec.correlation
     bits = design.adc_bits
-    n = _analog_noise(spec, design)
+    n = design_noise_v(spec, design)
     timing = spec.timing
     gain_n = timing.noise_gain
     from .budget import adc_sample_noise, spec_arrays

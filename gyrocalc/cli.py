@@ -800,7 +800,14 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     amps = g * np.geomspace(spec.amplitude.min, spec.amplitude.max, amplitudes)
     if spec.amplitude.min == spec.amplitude.max:
         amps = amps[:1]
-    n = spec.reference_v * 10.0 ** (nf / 20.0)
+    if design is not None:
+        # the design's noise (noise_floor or noise_density) exactly as `check` takes it
+        from .checks import design_noise_v
+
+        n = design_noise_v(spec, design)
+        nf = 20.0 * math.log10(n / spec.reference_v) if n > 0 else -math.inf
+    else:
+        n = spec.reference_v * 10.0 ** (nf / 20.0)
     fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
     c, r = spec.channel_noise_ratio, spec.correlation
     timing = spec.timing

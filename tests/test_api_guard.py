@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import gyrocalc
@@ -64,3 +65,62 @@ def test_solve_says_what_an_adc_limited_case_needs(tmp_path):
     assert "needs a floor below —" not in res.stdout
     assert (f"no floor meets the target: the ADC's own noise alone exceeds the allowed noise (it needs an SNR "
             f"of at least {case.adc_snr_required_db:.1f} dBFS)") in res.stdout
+
+
+# ---------------------------------------------------------------------------------------
+# simulate on a design file: the design's noise, as check takes it
+
+
+def _density_design(tmp_path) -> Path:
+    text = (CONFIGS / "design-pass.yaml").read_text()
+    text = text.replace("noise_floor: -104 dB          #", "noise_floor: -80 dB          #")
+    text = text.replace("  noise_floor: -104 dB\n", "  noise_density: 2 uV/sqrt(Hz)\n")
+    assert "noise_density: 2 uV/sqrt(Hz)" in text and "noise_floor: -80 dB" in text
+    path = tmp_path / "design-density.yaml"
+    path.write_text(text)
+    return path
+
+
+class _Captured(Exception):
+    pass
+
+
+@pytest.mark.parametrize("which", ["design-pass", "density"])
+def test_simulate_uses_the_design_noise_that_check_uses(tmp_path, monkeypatch, which):
+    # the noise simulate hands its worst-angle search (the first use of it), captured
+    # in-process and stopped there: the search and the simulation take minutes here
+    from click.testing import CliRunner
+
+    import gyrocalc.quantiser
+    from gyrocalc.cli import main
+
+    path = CONFIGS / "design-pass.yaml" if which == "design-pass" else _density_design(tmp_path)
+    report = gyrocalc.check(path)
+    assert report.passed
+    seen = {}
+
+    def capture(amplitude_v, **kw):
+        seen.update(kw)
+        raise _Captured
+
+    monkeypatch.setattr(gyrocalc.quantiser, "search_worst_angle", capture)
+    with pytest.raises(_Captured):
+        CliRunner().invoke(main, ["simulate", str(path), "--trials", "20", "--angles", "4"],
+                           catch_exceptions=False)
+    assert seen["adc_bits"] == 18
+    assert seen["noise_v"] == pytest.approx(report.noise_v, rel=1e-12)
+    # 2 uV/sqrt(Hz) over 100 Hz at gain 1: 20 uV, not the spec's -80 dBFS (250 uV)
+    assert report.noise_v == pytest.approx(2.5 * 10 ** (-104 / 20) if which == "design-pass" else 20e-6,
+                                           rel=1e-12)
+
+
+@pytest.mark.slow
+def test_simulate_reports_the_design_noise_and_its_level(tmp_path):
+    path = _density_design(tmp_path)
+    report = gyrocalc.check(path)
+    res = run("simulate", str(path), "--trials", "20", "--angles", "4", "--adc-bits", "10", "--format", "json")
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert data["noise_v"] == pytest.approx(report.noise_v, rel=1e-12)
+    # 20 uV against the 2.5 V full scale: -101.9 dBFS, as check evaluates the design
+    assert data["noise_floor_db"] == pytest.approx(20 * np.log10(20e-6 / 2.5), abs=1e-9)
