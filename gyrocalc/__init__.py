@@ -17,7 +17,9 @@ runs)::
 
 A path may be ``-`` (standard input); ``overrides`` are ``--set``-style ``"key=value"``
 strings. Bad input raises :class:`GyrocalcError` (:class:`SpecError` naming file, line
-and key). ``gyrocalc.sweep`` is also the module :mod:`gyrocalc.sweep`; calling it runs
+and key; both are ``ValueError``); an argument of the wrong type (``solve(1)``: an int
+is not taken as a file descriptor) :class:`InputTypeError`, a SpecError and a
+``TypeError``. ``gyrocalc.sweep`` is also the module :mod:`gyrocalc.sweep`; calling it runs
 :func:`gyrocalc.sweep.sweep_rows`.
 """
 
@@ -26,7 +28,7 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 __all__ = ["solve", "check", "sweep", "simulate", "simulate_readout", "load_spec", "angle_error", "Spec",
-           "Solution", "AngleError", "DesignReport", "SimulationResult", "GyrocalcError", "SpecError", "UnitError"]
+           "Solution", "AngleError", "DesignReport", "SimulationResult", "GyrocalcError", "SpecError", "UnitError", "InputTypeError"]
 
 _LAZY = {
     "load_spec": "gyrocalc.spec",
@@ -40,19 +42,36 @@ _LAZY = {
     "GyrocalcError": "gyrocalc.errors",
     "SpecError": "gyrocalc.errors",
     "UnitError": "gyrocalc.errors",
+    "InputTypeError": "gyrocalc.errors",
 }
 
 
-def solve(spec):
+def solve(spec=None):
     """Solve a spec: a :class:`~gyrocalc.spec.Spec`, a mapping of spec keys, or a YAML path.
+
+    Parameters
+    ----------
+    spec : Spec or Mapping or str or os.PathLike or None
+        The spec; a path (``-``: standard input) is read as YAML; None: the packaged
+        default spec.
 
     Returns
     -------
     gyrocalc.budget.Solution
+
+    Raises
+    ------
+    SpecError
+        When the spec does not validate.
+    InputTypeError
+        When ``spec`` is none of the above (an int is not a file descriptor here); a
+        SpecError and a TypeError.
     """
+    from ._api import document_source
     from .budget import solve as _solve
     from .spec import Spec, load_spec, validate_spec
 
+    spec = document_source(spec, "spec", spec_class=Spec)
     if isinstance(spec, Spec):
         return _solve(spec)
     if isinstance(spec, dict):
@@ -65,7 +84,7 @@ def check(design, overrides=()):
 
     Parameters
     ----------
-    design : str or Path or dict
+    design : str or os.PathLike or Mapping
         A design file (a spec plus a ``design:`` block; ``-`` for standard input) or the
         same document as a mapping.
     overrides : sequence of str, optional
@@ -82,10 +101,14 @@ def check(design, overrides=()):
     ------
     SpecError
         When the document does not validate.
+    InputTypeError
+        When ``design`` is neither a path nor a mapping (a SpecError and a TypeError).
     """
+    from ._api import document_source
     from .checks import check_design, design_from_document, load_design
     from .spec import SourceMap, apply_overrides
 
+    design = document_source(design, "design", default=False)
     if isinstance(design, dict):
         where = SourceMap("<design>", {(): ("<design>", None)})
         spec, block = design_from_document(apply_overrides(design, where, overrides), where)

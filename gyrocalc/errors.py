@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["ExitStatus", "GyrocalcError", "UnitError", "SpecError"]
+__all__ = ["ExitStatus", "GyrocalcError", "UnitError", "SpecError", "InputTypeError"]
 
 
 class ExitStatus(IntEnum):
@@ -59,3 +59,14 @@ class SpecError(GyrocalcError, ValueError):
             where = self.file + (f":{self.line}" if self.line else "") + ": "
         key = f"{self.key}: " if self.key else ""
         return f"{where}{key}{self.message}"
+
+
+class InputTypeError(SpecError, TypeError):
+    """An argument of the Python API of the wrong type (e.g. ``gyrocalc.solve(1)``).
+
+    A :class:`SpecError` (so a :class:`GyrocalcError` and a :class:`ValueError`, which
+    every bad input of the package is) and a :class:`TypeError`, which is what Python
+    code expects of a wrong type: ``except TypeError``, ``except ValueError`` and
+    ``except GyrocalcError`` all catch it (as numpy's ``AxisError`` is both a
+    ``ValueError`` and an ``IndexError``).
+    """

@@ -1113,7 +1113,11 @@ def read_spec_text(path: str | Path) -> tuple[str, str]:
 
 def load_document(path: str | Path | None) -> tuple[dict, SourceMap]:
     """Read a YAML spec file (``-``: standard input; None: the packaged default) into a
-    mapping and its line map."""
+    mapping and its line map. Any other type (an int, which ``open`` would take as a file
+    descriptor) is an :class:`~gyrocalc.errors.InputTypeError`."""
+    from ._api import document_source
+
+    document_source(path, "path", mapping=False)
     if path is None:
         text = (Path(__file__).parent / "data" / "default.yaml").read_text(encoding="utf-8")
         file = DEFAULT_SPEC

@@ -268,6 +268,9 @@ def sweep_rows(sweep_file, overrides=()) -> dict[str, np.ndarray]:
     SpecError
         When the document does not validate (located at its file and line).
     """
+    from ._api import document_source
+
+    sweep_file = document_source(sweep_file, "sweep_file", default=False)
     if isinstance(sweep_file, dict):
         where = SourceMap("<sweep>", {(): ("<sweep>", None)})
         data = sweep_file

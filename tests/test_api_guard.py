@@ -8,12 +8,15 @@ import json
 import os
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 import gyrocalc
+from gyrocalc.errors import GyrocalcError, InputTypeError, SpecError
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -22,6 +25,53 @@ CONFIGS = ROOT / "configs"
 def run(*args, stdin=None):
     return subprocess.run([sys.executable, "-m", "gyrocalc", *args], capture_output=True, text=True,
                           input=stdin, cwd=ROOT, env={**os.environ, "COLUMNS": "200"}, timeout=600)
+
+
+# ---------------------------------------------------------------------------------------
+# entry points: a path, a mapping or None; never an int taken as a file descriptor
+
+
+@pytest.mark.parametrize("call", [
+    lambda x: gyrocalc.solve(x),
+    lambda x: gyrocalc.check(x),
+    lambda x: gyrocalc.sweep(x),
+    lambda x: gyrocalc.load_spec(x),
+], ids=["solve", "check", "sweep", "load_spec"])
+@pytest.mark.parametrize("bad", [0, 1, 2.5, b"configs/hrg-baseline.yaml", ["a.yaml"]],
+                         ids=["fd0", "fd1", "float", "bytes", "list"])
+def test_entry_points_refuse_other_types_and_leave_stdio_open(call, bad):
+    with pytest.raises(InputTypeError, match=r"expected a path \(str or os.PathLike\)"):
+        call(bad)
+    # the caller's stdin and stdout are still open (solve(1) used to close fd 1)
+    os.fstat(0)
+    os.fstat(1)
+
+
+def test_input_type_error_is_caught_as_type_value_and_package_error():
+    for cls in (TypeError, ValueError, GyrocalcError, SpecError):
+        with pytest.raises(cls, match=r"spec: expected .* got int 1"):
+            gyrocalc.solve(1)
+    assert gyrocalc.InputTypeError is InputTypeError
+
+
+def test_check_and_sweep_refuse_none_solve_takes_the_default():
+    with pytest.raises(InputTypeError, match=r"design: expected a path .* or a mapping, got NoneType"):
+        gyrocalc.check(None)
+    with pytest.raises(InputTypeError, match=r"sweep_file: expected a path .* or a mapping, got NoneType"):
+        gyrocalc.sweep(None)
+    assert gyrocalc.solve(None).cases == gyrocalc.solve().cases
+
+
+def test_a_read_only_mapping_is_a_document():
+    data = yaml.safe_load((CONFIGS / "design-pass.yaml").read_text())
+    report = gyrocalc.check(types.MappingProxyType(data))
+    assert report.passed
+    assert report.noise_v == pytest.approx(gyrocalc.check(CONFIGS / "design-pass.yaml").noise_v, rel=1e-12)
+    spec = {k: v for k, v in data.items() if k != "design"}
+    a = gyrocalc.solve(types.MappingProxyType(spec)).cases[0]
+    b = gyrocalc.solve(spec).cases[0]
+    assert a.adc_bits == b.adc_bits
+    assert a.margin_db == pytest.approx(b.margin_db, abs=1e-9)
 
 
 # ---------------------------------------------------------------------------------------
