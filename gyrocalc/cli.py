@@ -643,7 +643,8 @@ def _is_bare(text: str) -> bool:
 @click.option("--digits", type=click.IntRange(1, 6), default=2, show_default=True,
               help="Monte Carlo: significant digits for adaptive stopping (JCGM 101 7.9).")
 @click.option("--trials", type=click.IntRange(2, None), help="Monte Carlo: a fixed number of trials instead.")
-@click.option("--max-trials", type=click.IntRange(2, None), default=10_000_000, show_default=True)
+@click.option("--max-trials", type=click.IntRange(4, None), default=10_000_000, show_default=True,
+              help="Monte Carlo: the cap of the adaptive run (at least 4: two batches of two trials).")
 @_FORMAT
 @_OUTPUT
 def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, digits, trials, max_trials, fmt,

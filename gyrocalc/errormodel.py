@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import SpecError
+
 __all__ = [
     "AngleError",
     "METHODS",
@@ -242,10 +244,22 @@ def angle_error(u1, u2, s1, s2=None, r=0.0, method="linear", *, seed=0, digits=2
     -------
     AngleError
         Arrays of the broadcast shape of the inputs.
+
+    Raises
+    ------
+    SpecError
+        (a ValueError) for an unknown method, non-finite envelopes or deviations,
+        a negative deviation or |r| >= 1, for every method alike.
+    InputTypeError
+        (a TypeError too) for arguments that are not numbers or do not broadcast.
     """
+    from ._arrays import check_noise_args
+
+    if method not in METHODS:
+        raise SpecError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     if s2 is None:
         s2 = s1
-    u1, u2, s1, s2, r = _arrays(u1, u2, s1, s2, r)
+    u1, u2, s1, s2, r = check_noise_args(u1, u2, s1, s2, r)
     if method == "linear":
         return _from_moments(method, np.zeros_like(u1), linear_variance(u1, u2, s1, s2, r))
     if method == "second-order":
@@ -268,4 +282,4 @@ def angle_error(u1, u2, s1, s2=None, r=0.0, method="linear", *, seed=0, digits=2
                           trials=trials, max_trials=max_trials)
         return AngleError(method, res.mean_rad, res.std_rad, res.rms_rad, res.mean_se_rad,
                           res.std_se_rad, res.rms_se_rad, np.asarray(res.trials))
-    raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    raise AssertionError(f"internal: method {method!r} has no branch")

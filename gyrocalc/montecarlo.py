@@ -35,7 +35,8 @@ __all__ = [
     "wrap_angle",
 ]
 
-from ._arrays import _check_int, _readonly, _rowdot  # noqa: E402
+from ._arrays import _check_int, _readonly, _rowdot, check_noise_args  # noqa: E402
+from .errors import SpecError  # noqa: E402
 from ._angles import wrap_angle  # noqa: E402,F401  (one wrap for the package; re-exported)
 from .readout import SimulationResult, simulate_readout  # noqa: E402,F401  (moved; re-exported)
 
@@ -390,19 +391,11 @@ def monte_carlo(
     ``False``.  The reported statistics use all ``b h`` trials.
     """
     if trials is not None and digits is not None:
-        raise ValueError("give either trials (fixed run) or digits (adaptive), not both")
+        raise SpecError("give either trials (fixed run) or digits (adaptive), not both")
     chunk = _check_int("chunk", chunk, 2)
-    arrs = np.broadcast_arrays(
-        *(np.asarray(v, dtype=float) for v in (u1, u2, s1, s2, r))
-    )
+    arrs = check_noise_args(u1, u2, s1, s2, r)
     shape = arrs[0].shape
     fu1, fu2, fs1, fs2, fr = (np.ascontiguousarray(a).reshape(-1) for a in arrs)
-    if not all(np.all(np.isfinite(a)) for a in (fu1, fu2, fs1, fs2, fr)):
-        raise ValueError("inputs must be finite")
-    if np.any(fs1 < 0) or np.any(fs2 < 0):
-        raise ValueError("noise standard deviations must be >= 0")
-    if np.any(np.abs(fr) >= 1):
-        raise ValueError("correlation must satisfy |r| < 1")
     npts = fu1.size
     rng = np.random.default_rng(seed)
 

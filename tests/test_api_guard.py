@@ -16,6 +16,7 @@ import pytest
 import yaml
 
 import gyrocalc
+from gyrocalc.errormodel import METHODS
 from gyrocalc.errors import GyrocalcError, InputTypeError, SpecError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,6 +73,66 @@ def test_a_read_only_mapping_is_a_document():
     b = gyrocalc.solve(spec).cases[0]
     assert a.adc_bits == b.adc_bits
     assert a.margin_db == pytest.approx(b.margin_db, abs=1e-9)
+
+
+# ---------------------------------------------------------------------------------------
+# angle_error: one validation for every method
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("kw, message", [
+    (dict(r=2.0), r"correlation must satisfy \|r\| < 1, got r = 2"),
+    (dict(r=-1.0), r"correlation must satisfy \|r\| < 1, got r = -1"),
+    (dict(s1=-1e-3), r"noise standard deviations must be >= 0, got s1 = -0.001"),
+    (dict(s2=-1e-3), r"noise standard deviations must be >= 0, got s2 = -0.001"),
+    (dict(s1=np.array([1e-3, np.nan])), r"inputs must be finite, got s1\[1\] = nan"),
+    (dict(u1=np.inf), r"inputs must be finite, got u1 = inf"),
+], ids=["r2", "r-1", "s1neg", "s2neg", "s1nan", "u1inf"])
+def test_angle_error_refuses_bad_values_for_every_method(method, kw, message):
+    args = dict(u1=0.5, u2=0.8, s1=1e-3, s2=None, r=0.0)
+    args.update(kw)
+    with pytest.raises(SpecError, match=message):
+        gyrocalc.angle_error(args["u1"], args["u2"], args["s1"], args["s2"], args["r"], method=method,
+                             trials=10)
+
+
+def test_angle_error_refuses_non_numbers_and_unknown_methods():
+    with pytest.raises(InputTypeError, match=r"u1 must be a number or an array of numbers, got 'x'"):
+        gyrocalc.angle_error("x", 0.8, 1e-3)
+    with pytest.raises(InputTypeError, match=r"do not broadcast together"):
+        gyrocalc.angle_error(np.ones(2), np.ones(3), 1e-3)
+    with pytest.raises(SpecError, match=r"unknown method 'bogus'"):
+        gyrocalc.angle_error(0.5, 0.8, 1e-3, method="bogus")
+    with pytest.raises(SpecError, match=r"max_trials must be >= 4, got 3"):
+        gyrocalc.angle_error(0.5, 0.8, 1e-3, method="mc", max_trials=3)
+    with pytest.raises(InputTypeError, match=r"trials must be an integer, got 10.0"):
+        gyrocalc.angle_error(0.5, 0.8, 1e-3, method="mc", trials=10.0)
+
+
+def test_angle_error_checks_numpy_scalars_and_arrays_and_takes_good_ones():
+    with pytest.raises(SpecError, match=r"correlation must satisfy \|r\| < 1, got r\[1\] = 1.5"):
+        gyrocalc.angle_error(np.float32(0.5), np.array([0.8, 0.9]), np.float64(1e-3), r=np.array([0.2, 1.5]),
+                             method="exact")
+    with pytest.raises(SpecError, match=r"noise standard deviations must be >= 0, got s1 = -0.5"):
+        gyrocalc.angle_error(np.float32(0.5), 0.8, np.float16(-0.5), method="linear")
+    a = gyrocalc.angle_error(np.float32(0.5), np.array([0.8, 0.9]), np.float64(1e-3), r=np.float32(0.25),
+                             method="exact")
+    b = gyrocalc.angle_error(0.5, [0.8, 0.9], 1e-3, r=0.25, method="exact")
+    assert a.std_rad.shape == (2,)
+    np.testing.assert_allclose(a.std_rad, b.std_rad, rtol=1e-6)
+    m = gyrocalc.angle_error(0.5, 0.8, 1e-3, method="mc", trials=np.int64(100))
+    assert int(m.trials) == 100
+
+
+def test_error_command_max_trials_below_two_batches_is_a_usage_error():
+    res = run("error", "--amplitude", "1 V", "--angle", "30 deg", "--sigma", "10 mV", "--max-trials", "3")
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr
+    assert "--max-trials" in res.stderr and "x>=4" in res.stderr
+    ok = run("error", "--amplitude", "1 V", "--angle", "30 deg", "--sigma", "10 mV", "--max-trials", "4",
+             "--method", "mc", "--format", "json")
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(ok.stdout)["mc"]["trials"] == 4
 
 
 # ---------------------------------------------------------------------------------------
