@@ -224,7 +224,7 @@ def floor_needed(case, ref: str) -> str:
     SNR that an ADC would need there says by how much.
     """
     if case.noise_floor_required_db is not None:
-        return f"needs a floor below {case.noise_floor_required_db:.1f} {ref}"
+        return f"needs a floor below {_n(case.noise_floor_required_db, '.1f')} {ref}"
     snr = case.adc_snr_required_db
     return ("no floor meets the target: the ADC's own noise alone exceeds the allowed noise"
             + (f" (it needs an SNR of at least {snr:.1f} dBFS)" if snr is not None else ""))
