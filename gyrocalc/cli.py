@@ -650,7 +650,8 @@ def _is_bare(text: str) -> bool:
 @click.option("--digits", type=click.IntRange(1, 6), default=2, show_default=True,
               help="Monte Carlo: significant digits for adaptive stopping (JCGM 101 7.9).")
 @click.option("--trials", type=click.IntRange(2, None), help="Monte Carlo: a fixed number of trials instead.")
-@click.option("--max-trials", type=click.IntRange(2, None), default=10_000_000, show_default=True)
+@click.option("--max-trials", type=click.IntRange(4, None), default=10_000_000, show_default=True,
+              help="Monte Carlo: the cap of the adaptive run (at least 4: two batches of two trials).")
 @_FORMAT
 @_OUTPUT
 def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, digits, trials, max_trials, fmt,
@@ -797,15 +798,24 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
         if case is None or not case.feasible:
             from .errors import SpecError
 
+            from .report import floor_needed
+
             where = f"at {nf:g} dB" if noise_floor else "at any of the spec's noise floors"
-            raise SpecError(f"the target is not reachable {where} (limit {cases[0].noise_floor_required_db:.1f} dB); "
+            raise SpecError(f"the target is not reachable {where}: {floor_needed(cases[0], 'dB')}; "
                             "give --adc-bits to simulate anyway", file="--adc-bits")
         nf, adc_bits = case.noise_floor_db, case.adc_bits
     g = spec.front_end.gain
     amps = g * np.geomspace(spec.amplitude.min, spec.amplitude.max, amplitudes)
     if spec.amplitude.min == spec.amplitude.max:
         amps = amps[:1]
-    n = spec.reference_v * 10.0 ** (nf / 20.0)
+    if design is not None:
+        # the design's noise (noise_floor or noise_density) exactly as `check` takes it
+        from .checks import design_noise_v
+
+        n = design_noise_v(spec, design)
+        nf = 20.0 * math.log10(n / spec.reference_v) if n > 0 else -math.inf
+    else:
+        n = spec.reference_v * 10.0 ** (nf / 20.0)
     fs, loss, m = spec.full_scale_v, spec.adc.enob_loss, spec.adc.samples_per_estimate
     c, r = spec.channel_noise_ratio, spec.correlation
     timing = spec.timing
