@@ -98,7 +98,7 @@ Everything here is numpy only (no scipy), vectorised, and pure.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -437,11 +437,13 @@ def estimate_moments(u1, u2, s1, s2, rho, *, cmin=-np.inf, cmax=np.inf, phases=N
     # the quantiser is odd away from clipping, so samples of equal |c_k| give equal
     # statistics up to sign: group the instants by c_k to sum each distinct value once
     vals, inv = np.unique(c, return_inverse=True)
+    inv = np.ravel(inv)
+    # the weights' sums per distinct value in one pass (not a pass over all M per value)
+    sws = np.bincount(inv, weights=w, minlength=vals.size)
+    sw2s = np.bincount(inv, weights=w * w, minlength=vals.size)
     m1 = np.zeros(u1.shape); m2 = np.zeros(u1.shape)
     v1 = np.zeros(u1.shape); v2 = np.zeros(u1.shape); cv = np.zeros(u1.shape)
-    for i, ck in enumerate(vals):
-        wk = w[inv == i]
-        sw, sw2 = wk.sum(), (wk * wk).sum()
+    for ck, sw, sw2 in zip(vals, sws, sw2s):
         a1, b1 = sample_moments(u1 * ck, s1, cmin, cmax)
         a2, b2 = sample_moments(u2 * ck, s2, cmin, cmax)
         m1 += sw * a1
@@ -670,6 +672,48 @@ def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1, *, coarse=
         s1, s2, rho, m = (a.ravel() for a in (s1, s2, rho, m))
     rmax = float(np.max(np.abs(rho))) if rho.size else 0.0
     nterms = _series_terms(rmax) if rmax > 0 else 0
+    # points that repeat (a noiseless design at every floor of a sweep) are searched once
+    rows = np.stack([s1, s2, rho, m], axis=1)
+    uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
+    if uniq.shape[0] < s1.size:
+        tw = _torus_worst_chunked(*(np.ascontiguousarray(uniq[:, k]) for k in range(4)), nterms, coarse)
+        inverse = np.ravel(inverse)
+        return TorusWorst(*(getattr(tw, f.name)[inverse] for f in fields(TorusWorst)))
+    return _torus_worst_chunked(s1, s2, rho, m, nterms, coarse)
+
+
+def _torus_worst_chunked(s1, s2, rho, m, nterms, coarse):
+    # the search holds a few (points, G, G) grids and (points, G, nterms) Hermite sums:
+    # points are taken in chunks whose arrays stay within TORUS_CHUNK_BYTES, with the
+    # series length of the whole batch (the results do not depend on the chunking)
+    chunk = torus_chunk_points(s1, s2, nterms, coarse=coarse)
+    if s1.size > chunk:
+        parts = [_torus_worst_batch(s1[i:i + chunk], s2[i:i + chunk], rho[i:i + chunk], m[i:i + chunk], nterms,
+                                    coarse) for i in range(0, s1.size, chunk)]
+        return TorusWorst(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(TorusWorst)))
+    return _torus_worst_batch(s1, s2, rho, m, nterms, coarse)
+
+
+#: working memory of one chunk of the torus search (its largest arrays) [bytes]
+TORUS_CHUNK_BYTES = 64 * 1024 * 1024
+
+
+def torus_chunk_points(s1, s2, nterms, *, coarse=False):
+    """Points per chunk of :func:`torus_worst`: its arrays within :data:`TORUS_CHUNK_BYTES`.
+
+    Per point the search holds about a dozen (G, G) grids (G positions per channel), the
+    Hermite sums of both channels (G x ``nterms``) and the level sums' windows (G x
+    2 x 8.5 s codes). [-]
+    """
+    g = (16 + 13) if coarse else (_GRID_UNIFORM + _GRID_GRADED)
+    smax = float(np.max(np.maximum(s1, s2))) if np.size(s1) else 0.0
+    half = _WINDOW_SIGMAS * min(smax, float(_MAX_WINDOW)) + 2.0
+    per_point = 8.0 * (12 * g * g + 6 * g * nterms + 8 * g * 2 * half + 4 * 81 * 3)
+    return max(1, int(TORUS_CHUNK_BYTES // per_point))
+
+
+def _torus_worst_batch(s1, s2, rho, m, nterms, coarse):
+    """:func:`torus_worst` for one chunk of points (1-D arrays), ``nterms`` series terms."""
     if nterms:
         n = np.arange(nterms, dtype=float)
         with np.errstate(under="ignore"):
@@ -1016,7 +1060,11 @@ def _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs):
     return out
 
 
+#: sampling schemes kept between calls (their M samples' values and weights, 16 bytes a
+#: sample), oldest first; a sweep over sample rates has one scheme per point
 _PHASE_CACHE: dict = {}
+#: the most samples the cache holds in all (256 MB); the newest scheme is always kept
+PHASE_CACHE_SAMPLES = 2**24
 
 
 def _sine_phases_cached(m: int, ratio: float, phase: float):
@@ -1025,6 +1073,12 @@ def _sine_phases_cached(m: int, ratio: float, phase: float):
         from .chain import sine_phases
 
         ph = sine_phases(m, ratio, phase)
+        held = sum(k[0] for k in _PHASE_CACHE)
+        for old in list(_PHASE_CACHE):
+            if held + m <= PHASE_CACHE_SAMPLES:
+                break
+            held -= old[0]
+            del _PHASE_CACHE[old]
         _PHASE_CACHE[key] = (ph, phases_bound_nodes(ph))
     return _PHASE_CACHE[key]
 
