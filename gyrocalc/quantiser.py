@@ -193,10 +193,11 @@ _SMALL = 20_000
 _ERFC = np.frompyfunc(math.erfc, 1, 1)
 
 
-def _ndtr_tail(x):
-    """Phi(-|x|), the smaller tail (0 at +-inf)."""
+def _ndtr_tail(x, size=None):
+    """Phi(-|x|), the smaller tail (0 at +-inf); ``size``: the batch's size that chooses
+    the method (default ``x.size``: math.erfc below :data:`_SMALL`, else the interpolant)."""
     a = np.abs(np.asarray(x, dtype=float)) / math.sqrt(2.0)
-    if a.size < _SMALL:
+    if (a.size if size is None else size) < _SMALL:
         return 0.5 * np.asarray(_ERFC(a), dtype=float)
     with np.errstate(under="ignore", over="ignore", invalid="ignore"):
         tail = 0.5 * np.exp(-a * a) * _erfcx_nonneg(a)
@@ -243,7 +244,7 @@ def _window(s, clipped_reach=False):
     return half
 
 
-def _level_sums(u, s, cmin, cmax):
+def _level_sums(u, s, cmin, cmax, window=0, rows=None):
     """Mean and variance [code, code^2] of clip(rint(u + s z)) by the level sum.
 
     ``u``, ``s``, ``cmin``, ``cmax`` broadcast; s > 0 where used (s = 0 handled by the
@@ -251,14 +252,15 @@ def _level_sums(u, s, cmin, cmax):
     j0 so the variance keeps its digits at large u.
     """
     u, s, cmin, cmax = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u, s, cmin, cmax)))
-    half = _window(s)
+    half = max(_window(s), window)
     j0 = np.clip(np.rint(u), cmin, cmax)
     d = np.arange(-half, half + 2, dtype=float)               # thresholds below codes j0-half .. j0+half+1
     j = j0[..., None] + d                                     # the code whose lower threshold is j - 1/2
     off = (u - j0)[..., None] - d + 0.5                       # u - (j - 1/2), in LSB
     with np.errstate(divide="ignore", invalid="ignore"):
         h = off / s[..., None]
-    tail = _ndtr_tail(h)                                      # Phi(-|h|)
+    # a chunk of a batch takes the batch's method (``rows``: the batch's rows here)
+    tail = _ndtr_tail(h, None if rows is None else rows * h.shape[-1])   # Phi(-|h|)
     p = np.where(h < 0, tail, 1.0 - tail)                     # P(y >= j - 1/2) = Phi(h)
     q = np.where(h < 0, 1.0 - tail, tail)                     # P(y <  j - 1/2) = Phi(-h)
     below = j <= cmin[..., None]                              # no threshold: always above
@@ -279,7 +281,7 @@ def _reaches_clipping(u, s, cmin, cmax):
     return (u + reach > cmax + 0.5) | (u - reach < cmin - 0.5)
 
 
-def sample_moments(u, s, cmin=-np.inf, cmax=np.inf):
+def sample_moments(u, s, cmin=-np.inf, cmax=np.inf, *, window=0, rows=None):
     """Conditional mean and variance of one quantised sample, Q(u + s z) / LSB.
 
     Parameters
@@ -291,6 +293,13 @@ def sample_moments(u, s, cmin=-np.inf, cmax=np.inf):
     cmin, cmax : array_like
         Lowest and highest output code (clipping); infinite for an ideal quantiser.
         [code]
+    window : int
+        Codes summed each side of the input, at least (default: as the largest noise
+        needs). A chunk of a batch passes the whole batch's window, so that its results
+        equal the batch's. [code]
+    rows : int, optional
+        The whole batch's number of inputs that need the level sums, for a chunk of it
+        (the normal distribution's method is chosen by the batch's size). [-]
 
     Returns
     -------
@@ -318,17 +327,17 @@ def sample_moments(u, s, cmin=-np.inf, cmax=np.inf):
     var[classical] = s[classical] ** 2 + 1.0 / 12.0
     rest = ~(zero | classical)
     if np.any(rest):
-        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest])
+        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest], window, rows)
     return mean, var
 
 
-def _hermite_sums(u, s, cmin, cmax, nterms):
+def _hermite_sums(u, s, cmin, cmax, nterms, window=0):
     """Psi_n = sum over the thresholds near u of psi_n((t - u) / s), n < nterms.
 
     Shape ``u.shape + (nterms,)``; ``psi_n = phi He_n / sqrt(n!)`` by the stable
     recurrence psi_{n+1} = (h psi_n - sqrt(n) psi_{n-1}) / sqrt(n + 1).
     """
-    half = _window(s)
+    half = max(_window(s), window)
     j0 = np.clip(np.rint(u), cmin, cmax)
     d = np.arange(-half + 1, half + 1, dtype=float)           # thresholds j - 1/2, j = j0 + d
     j = j0[..., None] + d
@@ -585,12 +594,15 @@ class TorusWorst:
     bias_w: np.ndarray
 
 
-def _channel_on_grid(phi, s, m, nterms, need):
+def _channel_on_grid(phi, s, m, nterms, need, windows=(0, 0, None)):
     """b, v/M and the Hermite sums of one channel at positions phi (batch, G). [LSB]
 
-    The Hermite sums (for the cross-covariance) only for the batch rows in ``need``.
+    The Hermite sums (for the cross-covariance) only for the batch rows in ``need``;
+    ``windows``: the least windows of the level and the Hermite sums [code], and the
+    whole batch's points that need the level sums (None: this batch is whole).
     """
-    mean, var = sample_moments(phi, s[:, None])
+    rows = None if windows[2] is None else windows[2] * phi.shape[1]
+    mean, var = sample_moments(phi, s[:, None], window=windows[0], rows=rows)
     b = mean - phi
     hs = None
     if nterms and np.any(need):
@@ -598,7 +610,7 @@ def _channel_on_grid(phi, s, m, nterms, need):
         rows = phi[need]
         big = np.full(rows.size, np.inf)
         hs[need] = _hermite_sums(rows.ravel(), np.broadcast_to(s[need][:, None], rows.shape).ravel(), -big, big,
-                                 nterms).reshape(rows.shape + (nterms,))
+                                 nterms, windows[1]).reshape(rows.shape + (nterms,))
     return b, var / m[:, None], hs
 
 
@@ -688,8 +700,17 @@ def _torus_worst_chunked(s1, s2, rho, m, nterms, coarse):
     # series length of the whole batch (the results do not depend on the chunking)
     chunk = torus_chunk_points(s1, s2, nterms, coarse=coarse)
     if s1.size > chunk:
+        # the windows of the level and Hermite sums the whole batch would take
+        need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
+
+        def windows(s):
+            level = s[(s > 0) & (s < CLASSICAL_SIGMA_LSB)]
+            return (_window(level) if level.size else 0,
+                    _window(s[need]) if nterms and need.any() else 0, level.size)
+
+        win = (windows(s1), windows(s2))
         parts = [_torus_worst_batch(s1[i:i + chunk], s2[i:i + chunk], rho[i:i + chunk], m[i:i + chunk], nterms,
-                                    coarse) for i in range(0, s1.size, chunk)]
+                                    coarse, win) for i in range(0, s1.size, chunk)]
         return TorusWorst(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(TorusWorst)))
     return _torus_worst_batch(s1, s2, rho, m, nterms, coarse)
 
@@ -712,8 +733,9 @@ def torus_chunk_points(s1, s2, nterms, *, coarse=False):
     return max(1, int(TORUS_CHUNK_BYTES // per_point))
 
 
-def _torus_worst_batch(s1, s2, rho, m, nterms, coarse):
-    """:func:`torus_worst` for one chunk of points (1-D arrays), ``nterms`` series terms."""
+def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0, 0, None))):
+    """:func:`torus_worst` for one chunk of points (1-D arrays), ``nterms`` series terms,
+    at least ``windows`` codes in each channel's level and Hermite sums."""
     if nterms:
         n = np.arange(nterms, dtype=float)
         with np.errstate(under="ignore"):
@@ -732,8 +754,10 @@ def _torus_worst_batch(s1, s2, rho, m, nterms, coarse):
         return np.concatenate([np.broadcast_to(base, (sc.size, base.size)), graded], axis=1)
 
     def evaluate(p1, p2, idx):
-        b1, v1, h1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx])
-        b2, v2, h2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx])
+        # the whole batch's rows that need the level sums: its points times rows per point
+        win = [(w[0], w[1], None if w[2] is None else w[2] * (idx.size // s1.size)) for w in windows]
+        b1, v1, h1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx], win[0])
+        b2, v2, h2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx], win[1])
         lam, k11, k22, k12 = _lambda_max(b1, v1, h1, b2, v2, h2, None if wts is None else wts[idx],
                                          m[idx], s1[idx], s2[idx], rho[idx])
         return lam, (b1, b2, k11, k22, k12)

@@ -1,0 +1,141 @@
+"""Memory bounds: chunked work gives the unchunked results, and the largest arrays stay bounded."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gyrocalc import quantiser as Q
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: the peak memory a command may reach whatever the accepted input [bytes]
+MEMORY_BOUND = 1024 ** 3
+
+
+def _points():
+    rng = np.random.default_rng(7)
+    s1 = rng.uniform(0.05, 1.4, 5)
+    return s1, s1 * rng.uniform(0.6, 1.4, 5), rng.uniform(-0.6, 0.6, 5), rng.integers(1, 4, 5).astype(float)
+
+
+def test_torus_search_in_chunks_equals_one_batch(monkeypatch):
+    s1, s2, rho, m = _points()
+    whole = Q.torus_worst(s1, s2, rho, m)
+    monkeypatch.setattr(Q, "TORUS_CHUNK_BYTES", 1)          # one point per chunk
+    assert Q.torus_chunk_points(s1, s2, Q._series_terms(0.6)) == 1
+    sizes = []
+    batch = Q._torus_worst_batch
+
+    def spy(a, *args):
+        sizes.append(a.size)
+        return batch(a, *args)
+
+    monkeypatch.setattr(Q, "_torus_worst_batch", spy)
+    chunked = Q.torus_worst(s1, s2, rho, m)
+    assert sizes == [1] * 5
+    # each chunk sums the codes the whole batch sums: the same results up to round-off
+    for field in ("w", "phi1", "phi2", "bias_w"):
+        np.testing.assert_allclose(getattr(chunked, field), getattr(whole, field), rtol=1e-13, atol=1e-15)
+
+
+def test_torus_chunk_holds_its_arrays_within_the_budget():
+    s = np.full(3, 1.4)
+    for nterms, coarse in ((0, False), (400, False), (400, True), (200_000, False)):
+        n = Q.torus_chunk_points(s, s, nterms, coarse=coarse)
+        g = 29 if coarse else 57
+        # the (n, G, G) grids and (n, G, nterms) Hermite sums of one chunk
+        assert n * g * (g + nterms) * 8 <= Q.TORUS_CHUNK_BYTES or n == 1
+    assert Q.torus_chunk_points(s, s, 0) > 100        # the common case is not slowed down
+
+
+def test_repeated_points_are_searched_once(monkeypatch):
+    sizes = []
+    batch = Q._torus_worst_batch
+
+    def spy(a, *args):
+        sizes.append(a.size)
+        return batch(a, *args)
+
+    monkeypatch.setattr(Q, "_torus_worst_batch", spy)
+    # a noiseless and a noisy design, each at 1000 points of a sweep: two searches
+    s = np.repeat([0.0, 0.3], 1000)
+    tw = Q.torus_worst(s, s, 0.0, 1.0)
+    assert sum(sizes) == 2
+    np.testing.assert_allclose(tw.w[:1000], np.sqrt(0.5), rtol=1e-12)
+    one = float(batch(np.array([0.3]), np.array([0.3]), np.zeros(1), np.ones(1), 0, False).w[0])
+    np.testing.assert_allclose(tw.w[1000:], one, rtol=1e-12)
+
+
+def test_sine_scheme_cache_is_bounded(monkeypatch):
+    monkeypatch.setattr(Q, "_PHASE_CACHE", {})
+    monkeypatch.setattr(Q, "PHASE_CACHE_SAMPLES", 3000)
+    first = Q._sine_phases_cached(1000, 0.1234, 0.0)
+    for m in (1000, 1200, 1400, 1600):
+        Q._sine_phases_cached(m, 0.3, 0.0)
+    assert sum(k[0] for k in Q._PHASE_CACHE) <= 3000
+    assert (1600, 0.3, 0.0) in Q._PHASE_CACHE           # the newest is kept
+    assert (1000, 0.1234, 0.0) not in Q._PHASE_CACHE    # the oldest went first
+    again = Q._sine_phases_cached(1000, 0.1234, 0.0)     # recomputed, equal
+    np.testing.assert_allclose(again[0][1], first[0][1], rtol=0, atol=1e-15)
+
+
+def test_estimate_moments_groups_weights_as_the_plain_sum():
+    c, w = np.array([1.0, -1.0, 1.0, 0.5, -1.0]), np.array([0.2, -0.3, 0.25, 0.1, -0.15])
+    u = np.array([3.3, 10.7])
+    got = Q.estimate_moments(u, u, 0.4, 0.4, 0.3, phases=(c, w))
+    # the estimate is sum_k w_k Q(u c_k + n_k): moments from each sample separately
+    mean = sum(wk * Q.sample_moments(u * ck, 0.4)[0] for ck, wk in zip(c, w))
+    var = sum(wk * wk * Q.sample_moments(u * ck, 0.4)[1] for ck, wk in zip(c, w))
+    np.testing.assert_allclose(got[0], mean, rtol=1e-12)
+    np.testing.assert_allclose(got[2], var, rtol=1e-12)
+
+
+_RSS = textwrap.dedent("""
+    import resource, sys
+    from gyrocalc.cli import main
+    try:
+        main(sys.argv[2:])
+    except SystemExit as exc:
+        code = exc.code
+    else:
+        code = 0
+    with open(sys.argv[1], "w") as f:
+        f.write(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+    sys.exit(code)
+""")
+
+_QUIET_SWEEP = """\
+target: {angle_error: 0.01 deg, level: 1 sigma}
+amplitude: {min: 200 mV, max: 2 V}
+noise_floor: -140 dB
+noise_reference: full_scale
+correlation: 0.2
+adc: {full_scale: 2.5 V}
+front_end: {gain: 1, bandwidth: 100 Hz}
+sweep:
+  amplitude.min: {from: 10 mV, to: 200 mV, num: 20000}
+"""
+
+
+@pytest.mark.slow
+def test_quiet_sweep_peak_memory_is_bounded(tmp_path):
+    # 20,000 quiet design points: the noiseless resolution's torus search over all of
+    # them at once asked for about 2 GB (10^5 points: 2.4 GiB in one array)
+    spec = tmp_path / "quiet.yaml"
+    spec.write_text(_QUIET_SWEEP)
+    rss = tmp_path / "rss"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    run = subprocess.run([sys.executable, "-c", _RSS, str(rss), "sweep", str(spec), "-o", str(tmp_path / "rows.csv")],
+                         capture_output=True, text=True, env=env, timeout=600)
+    assert run.returncode == 0, run.stderr
+    peak = int(rss.read_text()) * 1024                  # ru_maxrss is in KiB on Linux
+    assert peak < MEMORY_BOUND / 2, f"peak RSS {peak / 2**20:.0f} MiB"
+    rows = (tmp_path / "rows.csv").read_text().splitlines()
+    assert len(rows) == 20_001
