@@ -1003,6 +1003,10 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     -------
     Solution
     """
+    if method == "exact":
+        from .limits import check_exact_floors
+
+        check_exact_floors(len(spec.noise_floor))      # before any work
     big = len(spec.noise_floor) > TABLE_ABOVE_POINTS
     out, linear_rule = spec_budget(spec, None, table=big, dither_search=not big)
     shape = out["noise_floor_db"].shape

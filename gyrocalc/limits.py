@@ -23,6 +23,8 @@ __all__ = [
     "MAX_SIM_SAMPLES_PER_ESTIMATE",
     "MAX_SIM_SAMPLES",
     "MAX_MC_TRIALS",
+    "MAX_EXACT_FLOORS",
+    "check_exact_floors",
     "check_simulation",
     "check_trials",
 ]
@@ -76,6 +78,28 @@ MAX_SIM_SAMPLES = 500_000_000
 #: chunks of 2^19 (~9 MB) whatever the count, at about 15 million trials per second
 #: (measured: 10^7 trials in 0.7 s here), so the limit is about half a minute
 MAX_MC_TRIALS = 500_000_000
+
+
+#: noise floors of `solve --method exact`: each is a root-finding of the exact worst case
+#: (one batched search per step, not shared between floors), about a second each on the
+#: 2-core machine this was measured on (20 floors 63 s, 100 floors 121 s there, loaded by
+#: other jobs); 10,000 floors ran for hours. The default method takes MAX_NOISE_FLOORS.
+MAX_EXACT_FLOORS = 100
+
+
+def check_exact_floors(floors: int) -> None:
+    """Refuse `solve --method exact` on more than :data:`MAX_EXACT_FLOORS` noise floors.
+
+    Raises
+    ------
+    SpecError
+        Naming the limit and the number of floors.
+    """
+    if floors > MAX_EXACT_FLOORS:
+        raise SpecError(f"--method exact root-finds each noise floor (about a second each): at most "
+                        f"{MAX_EXACT_FLOORS} noise floors (limit MAX_EXACT_FLOORS, about two minutes), got "
+                        f"{floors:,}; use the default method (up to {MAX_NOISE_FLOORS:,}) or a sweep",
+                        file="--method", key="noise_floor", value=floors)
 
 
 def check_trials(flag: str, trials: int | None) -> None:

@@ -139,3 +139,46 @@ def test_quiet_sweep_peak_memory_is_bounded(tmp_path):
     assert peak < MEMORY_BOUND / 2, f"peak RSS {peak / 2**20:.0f} MiB"
     rows = (tmp_path / "rows.csv").read_text().splitlines()
     assert len(rows) == 20_001
+
+
+_MANY_FLOORS = {
+    "target": {"angle_error": "0.01 deg", "level": "1 sigma"},
+    "amplitude": {"min": "200 mV", "max": "2 V"},
+    "noise_floor": {"from": "-90 dB", "to": "-150 dB", "num": 101},
+    "noise_reference": "full_scale",
+    "correlation": 0.2,
+    "adc": {"full_scale": "2.5 V"},
+    "front_end": {"gain": 1, "bandwidth": "100 Hz"},
+}
+
+
+def test_exact_solve_refuses_more_floors_than_its_limit_before_any_work(monkeypatch):
+    from gyrocalc import budget
+    from gyrocalc.errors import SpecError
+    from gyrocalc.limits import MAX_EXACT_FLOORS, check_exact_floors
+    from gyrocalc.spec import validate_spec
+
+    check_exact_floors(MAX_EXACT_FLOORS)                 # the limit itself is accepted
+    spec = validate_spec(_MANY_FLOORS)
+    assert len(spec.noise_floor) == MAX_EXACT_FLOORS + 1
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work started")
+
+    monkeypatch.setattr(budget, "spec_budget", no_work)
+    with pytest.raises(SpecError, match=r"at most 100 noise floors \(limit MAX_EXACT_FLOORS.*got 101"):
+        budget.solve(spec, method="exact")
+
+
+def test_exact_solve_limit_is_one_line_exit_2_and_nothing_written(tmp_path):
+    import yaml
+
+    spec = tmp_path / "floors.yaml"
+    spec.write_text(yaml.safe_dump(_MANY_FLOORS))
+    out = tmp_path / "out.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    run = subprocess.run([sys.executable, "-m", "gyrocalc", "solve", str(spec), "--method", "exact", "-o", str(out)],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.count("\n") == 1 and "limit MAX_EXACT_FLOORS" in run.stderr
+    assert not out.exists() and list(tmp_path.iterdir()) == [spec]
