@@ -318,6 +318,10 @@ def simulate_readout(
     ValueError
         Unless exactly one of ``noise_v`` and ``sample_noise_v`` is given; for
         a non-zero ``carrier_phase_rad`` with ``phases``; for inputs out of range.
+    SpecError
+        For more samples per estimate than
+        :data:`gyrocalc.limits.MAX_SIM_SAMPLES_PER_ESTIMATE` (one estimate's samples are
+        held at once, so they bound the working memory: about 25 bytes each).
 
     Notes
     -----
@@ -411,6 +415,14 @@ def simulate_readout(
         c_k, w_k, m_s = _check_phases(phases, samples_per_estimate)
     trials = _check_int("trials", trials, 2)
     chunk = _check_int("chunk", chunk, 1)
+    from .limits import MAX_SIM_SAMPLES_PER_ESTIMATE
+
+    if m_s > MAX_SIM_SAMPLES_PER_ESTIMATE:   # the working arrays hold one estimate's samples
+        from .errors import SpecError
+
+        raise SpecError(f"simulate holds the samples of one estimate in memory: at most "
+                        f"{MAX_SIM_SAMPLES_PER_ESTIMATE:,} (limit MAX_SIM_SAMPLES_PER_ESTIMATE), got {m_s:,}",
+                        key="samples_per_estimate", value=m_s)
     if systematics is not None:
         c_sig = (np.where(np.arange(m_s) % 2 == 0, 1.0, -1.0) * math.cos(phase)) if phases is None else c_k
         systematics, theta, omega0 = _resolve_systematics(systematics, c_sig, m_s,

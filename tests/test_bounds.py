@@ -182,3 +182,15 @@ def test_exact_solve_limit_is_one_line_exit_2_and_nothing_written(tmp_path):
     assert run.returncode == 2
     assert run.stderr.count("\n") == 1 and "limit MAX_EXACT_FLOORS" in run.stderr
     assert not out.exists() and list(tmp_path.iterdir()) == [spec]
+
+
+def test_simulator_refuses_an_estimate_longer_than_its_limit():
+    from gyrocalc.errors import SpecError
+    from gyrocalc.limits import MAX_SIM_SAMPLES_PER_ESTIMATE
+    from gyrocalc.readout import simulate_readout
+
+    kw = dict(noise_v=1e-4, correlation=0.0, adc_bits=12, full_scale_v=2.5, trials=2, seed=1)
+    ok = simulate_readout(1.0, [0.3], samples_per_estimate=1024, **kw)
+    assert np.all(np.isfinite(ok.rms_rad))
+    with pytest.raises(SpecError, match=r"at most 1,048,576 \(limit MAX_SIM_SAMPLES_PER_ESTIMATE\), got 1,048,577"):
+        simulate_readout(1.0, [0.3], samples_per_estimate=MAX_SIM_SAMPLES_PER_ESTIMATE + 1, **kw)
