@@ -1,9 +1,16 @@
 """Resource limits: the largest inputs gyrocalc accepts, and why.
 
 Every limit is checked before the work (or the allocation) it bounds, and the error
-names the limit and the knob that sets the size. The values are chosen so that the
-largest accepted input of each kind runs in well under a minute and a few hundred MB
-of memory on a laptop (the figures are in README.md, "Limits").
+names the limit and the knob that sets the size. Whatever the accepted input, peak
+memory stays under 1 GiB: the work that grows with the input is chunked (the real
+quantiser's torus search in chunks of ``quantiser.TORUS_CHUNK_BYTES``, sweeps in
+``sweep.CHUNK_SIZE`` rows, the simulator in 2^20 samples, Monte Carlo in 2^19 trials) or
+refused here. Worst-case run times of accepted inputs, measured on a 2-core machine
+shared with other jobs: ``solve --method exact`` on :data:`MAX_EXACT_FLOORS` floors about
+two minutes; ``simulate`` at :data:`MAX_SIM_SAMPLES` and ``error`` at
+:data:`MAX_MC_TRIALS` about half a minute each; the largest sweep (``sweep.MAX_POINTS``)
+streams for 10 to 15 minutes with its memory bounded by its chunk. docs/limits.md has
+the figures.
 
 This module is pure: constants and checks that raise :class:`~gyrocalc.errors.SpecError`.
 """
