@@ -1,9 +1,16 @@
 """Resource limits: the largest inputs gyrocalc accepts, and why.
 
 Every limit is checked before the work (or the allocation) it bounds, and the error
-names the limit and the knob that sets the size. The values are chosen so that the
-largest accepted input of each kind runs in well under a minute and a few hundred MB
-of memory on a laptop (the figures are in README.md, "Limits").
+names the limit and the knob that sets the size. Whatever the accepted input, peak
+memory stays under 1 GiB: the work that grows with the input is chunked (the real
+quantiser's torus search in chunks of ``quantiser.TORUS_CHUNK_BYTES``, sweeps in
+``sweep.CHUNK_SIZE`` rows, the simulator in 2^20 samples, Monte Carlo in 2^19 trials) or
+refused here. Worst-case run times of accepted inputs, measured on a 2-core machine
+shared with other jobs: ``solve --method exact`` on :data:`MAX_EXACT_FLOORS` floors about
+two minutes; ``simulate`` at :data:`MAX_SIM_SAMPLES` and ``error`` at
+:data:`MAX_MC_TRIALS` about half a minute each; the largest sweep (``sweep.MAX_POINTS``)
+streams for 10 to 15 minutes with its memory bounded by its chunk. docs/limits.md has
+the figures.
 
 This module is pure: constants and checks that raise :class:`~gyrocalc.errors.SpecError`.
 """
@@ -23,6 +30,8 @@ __all__ = [
     "MAX_SIM_SAMPLES_PER_ESTIMATE",
     "MAX_SIM_SAMPLES",
     "MAX_MC_TRIALS",
+    "MAX_EXACT_FLOORS",
+    "check_exact_floors",
     "check_simulation",
     "check_trials",
 ]
@@ -76,6 +85,28 @@ MAX_SIM_SAMPLES = 500_000_000
 #: chunks of 2^19 (~9 MB) whatever the count, at about 15 million trials per second
 #: (measured: 10^7 trials in 0.7 s here), so the limit is about half a minute
 MAX_MC_TRIALS = 500_000_000
+
+
+#: noise floors of `solve --method exact`: each is a root-finding of the exact worst case
+#: (one batched search per step, not shared between floors), about a second each on the
+#: 2-core machine this was measured on (20 floors 63 s, 100 floors 121 s there, loaded by
+#: other jobs); 10,000 floors ran for hours. The default method takes MAX_NOISE_FLOORS.
+MAX_EXACT_FLOORS = 100
+
+
+def check_exact_floors(floors: int) -> None:
+    """Refuse `solve --method exact` on more than :data:`MAX_EXACT_FLOORS` noise floors.
+
+    Raises
+    ------
+    SpecError
+        Naming the limit and the number of floors.
+    """
+    if floors > MAX_EXACT_FLOORS:
+        raise SpecError(f"--method exact root-finds each noise floor (about a second each): at most "
+                        f"{MAX_EXACT_FLOORS} noise floors (limit MAX_EXACT_FLOORS, about two minutes), got "
+                        f"{floors:,}; use the default method (up to {MAX_NOISE_FLOORS:,}) or a sweep",
+                        file="--method", key="noise_floor", value=floors)
 
 
 def check_trials(flag: str, trials: int | None) -> None:

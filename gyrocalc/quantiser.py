@@ -98,7 +98,7 @@ Everything here is numpy only (no scipy), vectorised, and pure.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -194,10 +194,11 @@ _SMALL = 20_000
 _ERFC = np.frompyfunc(math.erfc, 1, 1)
 
 
-def _ndtr_tail(x):
-    """Phi(-|x|), the smaller tail (0 at +-inf)."""
+def _ndtr_tail(x, size=None):
+    """Phi(-|x|), the smaller tail (0 at +-inf); ``size``: the batch's size that chooses
+    the method (default ``x.size``: math.erfc below :data:`_SMALL`, else the interpolant)."""
     a = np.abs(np.asarray(x, dtype=float)) / math.sqrt(2.0)
-    if a.size < _SMALL:
+    if (a.size if size is None else size) < _SMALL:
         return 0.5 * np.asarray(_ERFC(a), dtype=float)
     with np.errstate(under="ignore", over="ignore", invalid="ignore"):
         tail = 0.5 * np.exp(-a * a) * _erfcx_nonneg(a)
@@ -244,7 +245,7 @@ def _window(s, clipped_reach=False):
     return half
 
 
-def _level_sums(u, s, cmin, cmax):
+def _level_sums(u, s, cmin, cmax, window=0, rows=None):
     """Mean and variance [code, code^2] of clip(rint(u + s z)) by the level sum.
 
     ``u``, ``s``, ``cmin``, ``cmax`` broadcast; s > 0 where used (s = 0 handled by the
@@ -252,14 +253,15 @@ def _level_sums(u, s, cmin, cmax):
     j0 so the variance keeps its digits at large u.
     """
     u, s, cmin, cmax = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u, s, cmin, cmax)))
-    half = _window(s)
+    half = max(_window(s), window)
     j0 = np.clip(np.rint(u), cmin, cmax)
     d = np.arange(-half, half + 2, dtype=float)               # thresholds below codes j0-half .. j0+half+1
     j = j0[..., None] + d                                     # the code whose lower threshold is j - 1/2
     off = (u - j0)[..., None] - d + 0.5                       # u - (j - 1/2), in LSB
     with np.errstate(divide="ignore", invalid="ignore"):
         h = off / s[..., None]
-    tail = _ndtr_tail(h)                                      # Phi(-|h|)
+    # a chunk of a batch takes the batch's method (``rows``: the batch's rows here)
+    tail = _ndtr_tail(h, None if rows is None else rows * h.shape[-1])   # Phi(-|h|)
     p = np.where(h < 0, tail, 1.0 - tail)                     # P(y >= j - 1/2) = Phi(h)
     q = np.where(h < 0, 1.0 - tail, tail)                     # P(y <  j - 1/2) = Phi(-h)
     below = j <= cmin[..., None]                              # no threshold: always above
@@ -280,7 +282,7 @@ def _reaches_clipping(u, s, cmin, cmax):
     return (u + reach > cmax + 0.5) | (u - reach < cmin - 0.5)
 
 
-def sample_moments(u, s, cmin=-np.inf, cmax=np.inf):
+def sample_moments(u, s, cmin=-np.inf, cmax=np.inf, *, window=0, rows=None):
     """Conditional mean and variance of one quantised sample, Q(u + s z) / LSB.
 
     Parameters
@@ -292,6 +294,13 @@ def sample_moments(u, s, cmin=-np.inf, cmax=np.inf):
     cmin, cmax : array_like
         Lowest and highest output code (clipping); infinite for an ideal quantiser.
         [code]
+    window : int
+        Codes summed each side of the input, at least (default: as the largest noise
+        needs). A chunk of a batch passes the whole batch's window, so that its results
+        equal the batch's. [code]
+    rows : int, optional
+        The whole batch's number of inputs that need the level sums, for a chunk of it
+        (the normal distribution's method is chosen by the batch's size). [-]
 
     Returns
     -------
@@ -319,17 +328,17 @@ def sample_moments(u, s, cmin=-np.inf, cmax=np.inf):
     var[classical] = s[classical] ** 2 + 1.0 / 12.0
     rest = ~(zero | classical)
     if np.any(rest):
-        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest])
+        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest], window, rows)
     return mean, var
 
 
-def _hermite_sums(u, s, cmin, cmax, nterms):
+def _hermite_sums(u, s, cmin, cmax, nterms, window=0):
     """Psi_n = sum over the thresholds near u of psi_n((t - u) / s), n < nterms.
 
     Shape ``u.shape + (nterms,)``; ``psi_n = phi He_n / sqrt(n!)`` by the stable
     recurrence psi_{n+1} = (h psi_n - sqrt(n) psi_{n-1}) / sqrt(n + 1).
     """
-    half = _window(s)
+    half = max(_window(s), window)
     j0 = np.clip(np.rint(u), cmin, cmax)
     d = np.arange(-half + 1, half + 1, dtype=float)           # thresholds j - 1/2, j = j0 + d
     j = j0[..., None] + d
@@ -438,11 +447,13 @@ def estimate_moments(u1, u2, s1, s2, rho, *, cmin=-np.inf, cmax=np.inf, phases=N
     # the quantiser is odd away from clipping, so samples of equal |c_k| give equal
     # statistics up to sign: group the instants by c_k to sum each distinct value once
     vals, inv = np.unique(c, return_inverse=True)
+    inv = np.ravel(inv)
+    # the weights' sums per distinct value in one pass (not a pass over all M per value)
+    sws = np.bincount(inv, weights=w, minlength=vals.size)
+    sw2s = np.bincount(inv, weights=w * w, minlength=vals.size)
     m1 = np.zeros(u1.shape); m2 = np.zeros(u1.shape)
     v1 = np.zeros(u1.shape); v2 = np.zeros(u1.shape); cv = np.zeros(u1.shape)
-    for i, ck in enumerate(vals):
-        wk = w[inv == i]
-        sw, sw2 = wk.sum(), (wk * wk).sum()
+    for ck, sw, sw2 in zip(vals, sws, sw2s):
         a1, b1 = sample_moments(u1 * ck, s1, cmin, cmax)
         a2, b2 = sample_moments(u2 * ck, s2, cmin, cmax)
         m1 += sw * a1
@@ -584,12 +595,15 @@ class TorusWorst:
     bias_w: np.ndarray
 
 
-def _channel_on_grid(phi, s, m, nterms, need):
+def _channel_on_grid(phi, s, m, nterms, need, windows=(0, 0, None)):
     """b, v/M and the Hermite sums of one channel at positions phi (batch, G). [LSB]
 
-    The Hermite sums (for the cross-covariance) only for the batch rows in ``need``.
+    The Hermite sums (for the cross-covariance) only for the batch rows in ``need``;
+    ``windows``: the least windows of the level and the Hermite sums [code], and the
+    whole batch's points that need the level sums (None: this batch is whole).
     """
-    mean, var = sample_moments(phi, s[:, None])
+    rows = None if windows[2] is None else windows[2] * phi.shape[1]
+    mean, var = sample_moments(phi, s[:, None], window=windows[0], rows=rows)
     b = mean - phi
     hs = None
     if nterms and np.any(need):
@@ -597,7 +611,7 @@ def _channel_on_grid(phi, s, m, nterms, need):
         rows = phi[need]
         big = np.full(rows.size, np.inf)
         hs[need] = _hermite_sums(rows.ravel(), np.broadcast_to(s[need][:, None], rows.shape).ravel(), -big, big,
-                                 nterms).reshape(rows.shape + (nterms,))
+                                 nterms, windows[1]).reshape(rows.shape + (nterms,))
     return b, var / m[:, None], hs
 
 
@@ -671,6 +685,58 @@ def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1, *, coarse=
         s1, s2, rho, m = (a.ravel() for a in (s1, s2, rho, m))
     rmax = float(np.max(np.abs(rho))) if rho.size else 0.0
     nterms = _series_terms(rmax) if rmax > 0 else 0
+    # points that repeat (a noiseless design at every floor of a sweep) are searched once
+    rows = np.stack([s1, s2, rho, m], axis=1)
+    uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
+    if uniq.shape[0] < s1.size:
+        tw = _torus_worst_chunked(*(np.ascontiguousarray(uniq[:, k]) for k in range(4)), nterms, coarse)
+        inverse = np.ravel(inverse)
+        return TorusWorst(*(getattr(tw, f.name)[inverse] for f in fields(TorusWorst)))
+    return _torus_worst_chunked(s1, s2, rho, m, nterms, coarse)
+
+
+def _torus_worst_chunked(s1, s2, rho, m, nterms, coarse):
+    # the search holds a few (points, G, G) grids and (points, G, nterms) Hermite sums:
+    # points are taken in chunks whose arrays stay within TORUS_CHUNK_BYTES, with the
+    # series length of the whole batch (the results do not depend on the chunking)
+    chunk = torus_chunk_points(s1, s2, nterms, coarse=coarse)
+    if s1.size > chunk:
+        # the windows of the level and Hermite sums the whole batch would take
+        need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
+
+        def windows(s):
+            level = s[(s > 0) & (s < CLASSICAL_SIGMA_LSB)]
+            return (_window(level) if level.size else 0,
+                    _window(s[need]) if nterms and need.any() else 0, level.size)
+
+        win = (windows(s1), windows(s2))
+        parts = [_torus_worst_batch(s1[i:i + chunk], s2[i:i + chunk], rho[i:i + chunk], m[i:i + chunk], nterms,
+                                    coarse, win) for i in range(0, s1.size, chunk)]
+        return TorusWorst(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(TorusWorst)))
+    return _torus_worst_batch(s1, s2, rho, m, nterms, coarse)
+
+
+#: working memory of one chunk of the torus search (its largest arrays) [bytes]
+TORUS_CHUNK_BYTES = 64 * 1024 * 1024
+
+
+def torus_chunk_points(s1, s2, nterms, *, coarse=False):
+    """Points per chunk of :func:`torus_worst`: its arrays within :data:`TORUS_CHUNK_BYTES`.
+
+    Per point the search holds about a dozen (G, G) grids (G positions per channel), the
+    Hermite sums of both channels (G x ``nterms``) and the level sums' windows (G x
+    2 x 8.5 s codes). [-]
+    """
+    g = (16 + 13) if coarse else (_GRID_UNIFORM + _GRID_GRADED)
+    smax = float(np.max(np.maximum(s1, s2))) if np.size(s1) else 0.0
+    half = _WINDOW_SIGMAS * min(smax, float(_MAX_WINDOW)) + 2.0
+    per_point = 8.0 * (12 * g * g + 6 * g * nterms + 8 * g * 2 * half + 4 * 81 * 3)
+    return max(1, int(TORUS_CHUNK_BYTES // per_point))
+
+
+def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0, 0, None))):
+    """:func:`torus_worst` for one chunk of points (1-D arrays), ``nterms`` series terms,
+    at least ``windows`` codes in each channel's level and Hermite sums."""
     if nterms:
         n = np.arange(nterms, dtype=float)
         with np.errstate(under="ignore"):
@@ -689,8 +755,10 @@ def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1, *, coarse=
         return np.concatenate([np.broadcast_to(base, (sc.size, base.size)), graded], axis=1)
 
     def evaluate(p1, p2, idx):
-        b1, v1, h1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx])
-        b2, v2, h2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx])
+        # the whole batch's rows that need the level sums: its points times rows per point
+        win = [(w[0], w[1], None if w[2] is None else w[2] * (idx.size // s1.size)) for w in windows]
+        b1, v1, h1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx], win[0])
+        b2, v2, h2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx], win[1])
         lam, k11, k22, k12 = _lambda_max(b1, v1, h1, b2, v2, h2, None if wts is None else wts[idx],
                                          m[idx], s1[idx], s2[idx], rho[idx])
         return lam, (b1, b2, k11, k22, k12)
@@ -1017,7 +1085,11 @@ def _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs):
     return out
 
 
+#: sampling schemes kept between calls (their M samples' values and weights, 16 bytes a
+#: sample), oldest first; a sweep over sample rates has one scheme per point
 _PHASE_CACHE: dict = {}
+#: the most samples the cache holds in all (256 MB); the newest scheme is always kept
+PHASE_CACHE_SAMPLES = 2**24
 
 
 def _sine_phases_cached(m: int, ratio: float, phase: float):
@@ -1026,6 +1098,12 @@ def _sine_phases_cached(m: int, ratio: float, phase: float):
         from .chain import sine_phases
 
         ph = sine_phases(m, ratio, phase)
+        held = sum(k[0] for k in _PHASE_CACHE)
+        for old in list(_PHASE_CACHE):
+            if held + m <= PHASE_CACHE_SAMPLES:
+                break
+            held -= old[0]
+            del _PHASE_CACHE[old]
         _PHASE_CACHE[key] = (ph, phases_bound_nodes(ph))
     return _PHASE_CACHE[key]
 
