@@ -270,6 +270,44 @@ def range_count(v: object, kind: str) -> int | None:
     return math.floor(span * (1 + 1e-12) + 1e-9) + 1 if math.isfinite(span) and span < 2**62 else 2**62
 
 
+def key_check(key: str):
+    """The check of the dotted spec key ``key`` (e.g. ``front_end.gain``), or None.
+
+    The function that validates the key's value in a spec file (a value as written, or
+    its SI float), so that a sweep, a flag or a design block checks a value exactly as
+    the spec does. The checks across keys (``_check``) are not part of it.
+    """
+    cls = Spec
+    parts = key.split(".")
+    for i, name in enumerate(parts):
+        f = next((f for f in fields(cls) if f.name == name), None)
+        if f is None:
+            return None
+        if "section" in f.metadata:
+            cls = f.metadata["section"]
+            continue
+        return f.metadata["check"] if i == len(parts) - 1 else None
+    return None
+
+
+def plain_data(v: object) -> object:
+    """``v`` with numpy scalars and arrays made Python numbers and lists (a spec given as a
+    mapping from Python); anything else as it is."""
+    if isinstance(v, dict):
+        return {k: plain_data(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [plain_data(x) for x in v]
+    mod = type(v).__module__
+    if mod == "numpy" or mod.startswith("numpy."):
+        import numpy as np
+
+        if isinstance(v, np.ndarray):
+            return plain_data(v.item() if v.ndim == 0 else v.tolist())
+        if isinstance(v, np.generic):
+            return v.item()
+    return v
+
+
 def _keyed(key: str, value: object, kind: str) -> float:
     try:
         return parse_quantity(value, kind)
@@ -674,6 +712,15 @@ class Spec:
                                   f"the error of a uniformly random angle ({math.degrees(UNIFORM_ANGLE_RMS):.4g} deg "
                                   "rms = 180 deg/sqrt(3)): any reading meets it; raise the level or lower "
                                   "target.angle_error", self.target.level.text)
+        if self.adc.full_scale is not None:
+            signal = self.front_end.gain * self.amplitude.max
+            if signal > self.adc.full_scale * (1.0 + 1e-12):
+                raise KeyedValueError("adc.full_scale", f"is below the largest signal at the ADC, front_end.gain x "
+                                      f"amplitude.max = {self.front_end.gain:g} x "
+                                      f"{format_quantity(self.amplitude.max, 'V')} = {format_quantity(signal, 'V')}: "
+                                      "the ADC would clip every sample at the largest amplitude; raise "
+                                      "adc.full_scale or lower the gain, got "
+                                      f"{format_quantity(self.adc.full_scale, 'V')}")
         if self.noise_reference == "full_scale":
             for i, nf in enumerate(self.noise_floor or ()):
                 if nf > 0:
@@ -912,16 +959,23 @@ def _construct(node, path, lines, file, loader):
             lines[path + (i,)] = (file, item.start_mark.line + 1)
             out.append(_construct(item, path + (i,), lines, file, loader))
         return out
-    return loader.construct_object(node, deep=True)
+    try:
+        return loader.construct_object(node, deep=True)
+    except _YamlLimit as exc:
+        if exc.key is None and path:
+            exc.key = ".".join(f"[{p}]" if isinstance(p, int) else str(p) for p in path).replace(".[", "[")
+        raise
 
 
 class _YamlLimit(Exception):
-    """A document beyond the parse limits (depth, aliases, expanded size)."""
+    """A document beyond the parse limits (depth, aliases, expanded size), or a number
+    YAML 1.1 reads otherwise than it looks; ``key``: where in the document, if known."""
 
-    def __init__(self, message: str, mark):
+    def __init__(self, message: str, mark, key: str | None = None):
         super().__init__(message)
         self.message = message
         self.mark = mark
+        self.key = key
 
 
 class _Loader(yaml.SafeLoader):
@@ -970,6 +1024,13 @@ class _Loader(yaml.SafeLoader):
 
     def construct_yaml_int(self, node):
         text = str(node.value).replace("_", "").lstrip("+-")
+        if ":" in text:  # YAML 1.1 sexagesimal: 1:30 is 90
+            raise _YamlLimit(f"write the number itself, got {node.value} (YAML 1.1 reads it as the base-60 "
+                             f"number {super().construct_yaml_int(node)}); quote it if it is text", node.start_mark)
+        if re.fullmatch(r"0[0-9]+", text):  # YAML 1.1 octal: 010 is 8 (YAML 1.2 would read 10)
+            sign = "-" if str(node.value).startswith("-") else ""
+            raise _YamlLimit(f"write {sign}{int(text)}, got {node.value} (a leading zero made YAML 1.1 read it as "
+                             f"the octal number {super().construct_yaml_int(node)})", node.start_mark)
         if len(text) > 310 and text.isdigit():  # 1.8e308 has 309 digits; str->int is quadratic
             raise _YamlLimit(f"the integer {node.value[:12]}... ({len(text)} digits) is beyond the float range "
                              "(about 1.8e308)", node.start_mark)
@@ -1027,7 +1088,8 @@ def _compose(text: str, file: str, *, allow_empty: bool = False):
                             f"of {MAX_YAML_NODES:,} (MAX_YAML_NODES)", file=file, line=node.start_mark.line + 1)
         data = _construct(node, (), lines, file, loader)
     except _YamlLimit as exc:
-        raise SpecError(exc.message, file=file, line=exc.mark.line + 1 if exc.mark else None) from None
+        raise SpecError(exc.message, file=file, line=exc.mark.line + 1 if exc.mark else None,
+                        key=exc.key) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
@@ -1255,6 +1317,7 @@ def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
     error. A property test checks that the two agree on random and mutated specs.
     """
     where = where or SourceMap("<spec>", {(): ("<spec>", None)})
+    data = plain_data(data)
     check_dbfs(data.get("noise_floor") if isinstance(data, dict) else None,
                data.get("noise_reference", "full_scale") if isinstance(data, dict) else "full_scale",
                where, ("noise_floor",))

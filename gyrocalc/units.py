@@ -152,8 +152,16 @@ _SHOWN = {
     "ratio": "ppm, %, ppb, or a bare number",
 }
 
-_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_NUMBER = r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?"
 _QUANTITY = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
+
+
+def _ascii_hint(text: str) -> str:
+    """``"only the ASCII digits 0-9 make a number; "`` when ``text`` has other digits
+    (full-width, Arabic-Indic, ...: Python's float() takes them, gyrocalc does not)."""
+    if any(c.isdigit() and not c.isascii() for c in text):
+        return "only the ASCII digits 0-9 make a number; "
+    return ""
 
 
 def _describe(value: object) -> str:
@@ -220,7 +228,7 @@ def parse_quantity(value: object, kind: str) -> float:
             raise UnitError(f"must be finite, got {_describe(value)}")
         m = _QUANTITY.match(text)
         if not m:
-            raise UnitError(f"{expected_text(kind)}, got {_describe(value)}")
+            raise UnitError(f"{_ascii_hint(text)}{expected_text(kind)}, got {_describe(value)}")
         number = float(m.group(1))
         unit = m.group(2)
         if unit == "":
@@ -319,10 +327,13 @@ def parse_level(value: object) -> Level:
                 raise UnitError(f"the number of sigmas must be positive, got {value!r}")
             return Level(k=k, coverage=None, text=f"{k:g} sigma")
         try:
+            if not re.fullmatch(rf"\s*{_NUMBER}\s*", value):  # float() also takes non-ASCII digits and 'inf'
+                raise ValueError(value)
             p = float(value)
         except ValueError:
             raise UnitError(
-                f"expected 'k sigma' (e.g. '3 sigma') or a coverage probability in (0, 1), got {value!r}"
+                f"{_ascii_hint(value)}expected 'k sigma' (e.g. '3 sigma') or a coverage probability in (0, 1), "
+                f"got {value!r}"
             ) from None
     elif isinstance(value, (int, float)):
         try:

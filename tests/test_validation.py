@@ -1,0 +1,141 @@
+"""One validation for every value: spec, --set, sweep values, the design block and the
+Python API check a value alike; YAML 1.1 surprises and non-ASCII digits are refused;
+semantic refusals of inputs no read-out has (issue 21, item 4 and 6)."""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import gyrocalc
+from gyrocalc.checks import check_design, design_from_document
+from gyrocalc.cli import main
+from gyrocalc.errors import SpecError, UnitError
+from gyrocalc.spec import load_spec, parse_value, validate_spec
+from gyrocalc.sweep import sweep_from_document
+from gyrocalc.units import parse_level, parse_quantity
+
+from conftest import CONFIGS
+
+BASELINE = str(CONFIGS / "hrg-baseline.yaml")
+
+SPEC = {
+    "target": {"angle_error": "0.01 deg"},
+    "amplitude": {"min": "200 mV", "max": "2 V"},
+    "noise_floor": "-100 dB",
+    "correlation": 0.2,
+    "adc": {"full_scale": "2.5 V"},
+    "front_end": {"gain": 1, "bandwidth": "100 Hz"},
+}
+
+
+def run(*args, input=None):
+    return CliRunner().invoke(main, [str(a) for a in args], input=input)
+
+
+def one_line_error(r, *parts):
+    """Exit 2 with exactly one `error:` line on stderr that contains ``parts``."""
+    assert r.exit_code == 2, (r.stdout, r.stderr)
+    err = r.stderr
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    for p in parts:
+        assert p in err, err
+    return err
+
+
+# ---------------------------------------------------------------------------------------
+# YAML 1.1 numbers that do not read as they look
+
+
+@pytest.mark.parametrize("text,message", [
+    ("010", r"sensor.mode_number: write 10, got 010 \(a leading zero made YAML 1.1 read it as the octal number 8\)"),
+    ("-07", r"sensor.mode_number: write -7, got -07"),
+    ("1:30", r"sensor.mode_number: write the number itself, got 1:30 \(YAML 1.1 reads it as the base-60 number 90\)"),
+])
+def test_leading_zero_and_sexagesimal_integers_are_refused_with_a_hint(tmp_path, text, message):
+    p = tmp_path / "s.yaml"
+    p.write_text(Path(BASELINE).read_text() + f"sensor:\n  mode_number: {text}\n")
+    with pytest.raises(SpecError, match=rf"s.yaml:\d+: {message}"):
+        load_spec(p)
+
+
+def test_leading_zero_in_set_is_refused_and_plain_forms_still_read():
+    r = run("solve", BASELINE, "--set", "sensor.mode_number=010")
+    one_line_error(r, "error: --set sensor.mode_number=010: sensor.mode_number: write 10, got 010")
+    assert parse_value("0") == 0 and parse_value("10") == 10 and parse_value("0x10") == 16
+    assert parse_value("0.25") == 0.25 and parse_value("010.5") == 10.5
+    assert parse_value("'010'") == "010"                   # quoted: text, as written
+
+
+# ---------------------------------------------------------------------------------------
+# only ASCII digits are numbers
+
+
+@pytest.mark.parametrize("text", ["１０ mV", "١٠ mV", "۱۰ mV", "१० mV", "10 mV".replace("1", "𝟏")])
+def test_non_ascii_digits_are_not_numbers_in_quantities(text):
+    with pytest.raises(UnitError, match="only the ASCII digits 0-9 make a number"):
+        parse_quantity(text, "amplitude")
+    assert parse_quantity("10 mV", "amplitude") == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize("text", ["０.９", "３ sigma", "٣ sigma"])
+def test_non_ascii_digits_are_not_numbers_in_levels(text):
+    with pytest.raises(UnitError, match="only the ASCII digits 0-9 make a number"):
+        parse_level(text)
+    assert parse_level("3 sigma").k == 3.0
+
+
+def test_non_ascii_digits_in_a_spec_file_and_in_set_are_refused(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text(Path(BASELINE).read_text().replace("min: 200 mV", "min: ２００ mV"), encoding="utf-8")
+    with pytest.raises(SpecError, match=r"amplitude.min: only the ASCII digits 0-9 make a number.*got '２００ mV'"):
+        load_spec(p)
+    r = run("solve", BASELINE, "--set", "correlation=０.２")
+    one_line_error(r, "correlation: expected a number, got '０.２'")
+    r = run("solve", BASELINE, "--set", "sensor.mode_number=１２")
+    one_line_error(r, "sensor.mode_number: expected a whole number >= 1, got '１２'")
+
+
+# ---------------------------------------------------------------------------------------
+# numpy scalars and arrays in a spec given as a mapping
+
+
+def test_numpy_scalars_and_arrays_are_accepted_where_numbers_and_lists_go():
+    plain = validate_spec({**SPEC, "noise_floor": [-90.0, -100.0], "sensor": {"mode_number": 2}})
+    spec = validate_spec({**SPEC, "noise_floor": np.array([-90.0, -100.0]), "correlation": np.float32(0.2),
+                          "sensor": {"mode_number": np.int64(2), "angular_gain": np.float64(0.277)},
+                          "front_end": {"gain": np.int32(1), "bandwidth": "100 Hz"}})
+    assert spec.noise_floor == plain.noise_floor
+    assert spec.correlation == pytest.approx(0.2) and spec.sensor.mode_number == 2
+    sol = gyrocalc.solve({**SPEC, "noise_floor": np.linspace(-90, -100, 3)})
+    assert [c.noise_floor_db for c in sol.cases] == pytest.approx([-90, -95, -100])
+
+
+def test_bad_numpy_values_raise_spec_error():
+    with pytest.raises(SpecError, match=r"correlation: must satisfy -1 < r < 1, got 1.5"):
+        validate_spec({**SPEC, "correlation": np.float64(1.5)})
+    with pytest.raises(SpecError, match=r"noise_floor\[1\]: a noise floor in dBFS must be 0 dB or below, got 5 dB"):
+        validate_spec({**SPEC, "noise_floor": np.array([-90.0, 5.0])})
+    with pytest.raises(SpecError, match=r"sensor.mode_number: must be at most 100"):
+        validate_spec({**SPEC, "sensor": {"mode_number": np.int64(1000)}})
+    with pytest.raises(ValueError):                          # SpecError is a ValueError
+        validate_spec({**SPEC, "correlation": np.float64(np.nan)})
+
+
+# ---------------------------------------------------------------------------------------
+# a full scale below the signal
+
+
+def test_full_scale_below_the_signal_is_refused():
+    msg = (r"adc.full_scale: is below the largest signal at the ADC, front_end.gain x amplitude.max = 2 x 2 V = 4 V: "
+           r"the ADC would clip every sample .*got 2.5 V")
+    with pytest.raises(SpecError, match=msg):
+        validate_spec({**SPEC, "front_end": {"gain": 2, "bandwidth": "100 Hz"}})
+    r = run("solve", BASELINE, "--set", "adc.full_scale=1 V")
+    one_line_error(r, "adc.full_scale: is below the largest signal at the ADC", "amplitude.max", "got 1 V")
+    validate_spec({**SPEC, "adc": {"full_scale": "2 V"}})    # the signal at full scale: accepted
