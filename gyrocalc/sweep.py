@@ -20,11 +20,13 @@ implicit last grid axis (as ``solve`` gives one case per noise floor); in ``zip`
 that is an error.
 
 Validation is as strict as ``solve``'s, and it all happens before any work: unknown
-keys (with a "did you mean"), empty lists and ranges, values outside a key's domain
-(every value is checked, e.g. ``|r| < 1``, amplitudes > 0, dBFS floors <= 0 dB),
-``amplitude.min > amplitude.max`` at any point, and the whole spec is validated at the
-first and the last point. Errors are :class:`~gyrocalc.errors.SpecError` located at the
-line of the sweep key.
+keys (with a "did you mean"), empty lists and ranges, every value through the check the
+key has in a spec (:func:`gyrocalc.spec.key_check`, the same message: ``|r| < 1``,
+gain within +-120 dB, mode number <= 100, M <= 10^9, dBFS floors <= 0 dB, ...),
+``amplitude.min > amplitude.max`` at any point, and the whole spec (its rules across
+keys) is validated at the first and the last point and wherever the axes take their
+extremes (every corner of a grid). Errors are :class:`~gyrocalc.errors.SpecError`
+located at the line of the sweep key.
 
 This module is pure: no printing and no files; :func:`format_chunk` turns a chunk of
 rows into CSV or JSON-lines text for a streaming writer.
@@ -41,8 +43,8 @@ import numpy as np
 
 from .budget import CASE_KEYS, TABLE_ABOVE_POINTS, spec_budget
 from .errors import SpecError, UnitError
-from .spec import (KeyedValueError, SourceMap, Spec, _did_you_mean, apply_overrides, load_document, parse_range,
-                   range_count, validate_spec)
+from .spec import (KeyedValueError, SourceMap, Spec, _did_you_mean, apply_overrides, key_check, load_document,
+                   parse_range, plain_data, range_count, validate_spec)
 from .units import MAX_LEVEL_DB, format_angle, format_quantity
 
 __all__ = [
@@ -423,6 +425,7 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
             i = int(np.argmax(np.abs(arr) > MAX_LEVEL_DB))
             raise fail(f"a level must be within +-{MAX_LEVEL_DB:g} dB, got {arr[i]:g} dB", key,
                        i if isinstance(raw, list) else None)
+        _check_values(key, kind, arr, raw, err)
         log = isinstance(raw, dict) and raw.get("scale") == "log"
         axes.append(SweepAxis(key, column, kind, tuple(float(v) for v in arr), log))
 
@@ -460,22 +463,92 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
             raise fail(f"amplitude.min must be below amplitude.max at every point, got "
                        f"{format_quantity(pair[0], 'V')} > {format_quantity(pair[1], 'V')}", key)
 
-    # the whole spec, validated as solve validates it, at the first and last points
+    # the whole spec, validated as solve validates it (the rules across keys), at the first
+    # and last points and at the points where the axes take their extremes
     if data is not None:
         lines = dict(where.lines)
         for a in axes:
             if ("sweep", a.key) in where.lines:
                 lines[tuple(a.key.split("."))] = where.lines[("sweep", a.key)]
         point_where = SourceMap(where.file, lines)
-        for name, idx in (("first", 0), ("last", sweep.size - 1)):
-            vals = sweep.inputs(idx, idx + 1)
-            trial = _with_values(data, {k: v[0] for k, v in vals.items()}, by_kind={a.key: a.kind for a in axes})
+        by_kind = {a.key: a.kind for a in axes}
+        for name, idx in _checked_points(sweep):
+            trial = _with_values(data, {a.key: a.values[i] for a, i in zip(axes, idx)}, by_kind=by_kind)
             try:
                 validate_spec(trial, point_where)
             except SpecError as exc:
-                raise SpecError(f"{exc.message} (at the {name} point of the sweep)", file=exc.file,
-                                line=exc.line, key=exc.key, value=exc.value) from None
+                if name is None:
+                    name = "the sweep point " + ", ".join(f"{a.key} = {_show(a.kind, a.values[i])}"
+                                                          for a, i in zip(axes, idx))
+                raise SpecError(f"{exc.message} (at {name})", file=exc.file, line=exc.line, key=exc.key,
+                                value=exc.value) from None
     return sweep
+
+
+#: a grid with at most this many corners (axes whose values are not all equal: 2^6) is
+#: validated at every corner; beyond, at each axis's extremes with the others at theirs
+MAX_CHECKED_CORNERS = 64
+
+
+def _check_values(key: str, kind: str, arr: np.ndarray, raw: object, err) -> None:
+    """Every value of a swept key through the check the key has in a spec
+    (:func:`gyrocalc.spec.key_check`), with the same message.
+
+    Each key's check accepts an interval (a lower and an upper limit; whole numbers are
+    checked above for counts), so the smallest and the largest value decide for all of
+    them: an axis of 10^6 values costs two checks.
+    """
+    check = key_check(key)
+    if check is None or arr.size == 0:
+        return
+    for i in sorted({int(np.argmin(arr)), int(np.argmax(arr))}):
+        x = float(arr[i])
+        try:
+            check(int(x) if kind == "count" or (x.is_integer() and abs(x) < 2**53) else x)
+        except ValueError as exc:
+            sub = i if isinstance(raw, list) else None
+            where = "" if sub is not None or arr.size == 1 else f" (value {i + 1} of {arr.size})"
+            raise err(sub, f"{exc}{where}") from None
+
+
+def _checked_points(sweep: Sweep):
+    """(name or None, index per axis) of the points the whole spec is validated at.
+
+    The rules across keys (electrical target below 180 deg, amplitude.min <=
+    amplitude.max, the read-out timing, the full scale above the signal, ...) are
+    monotone in each key, so they hold at every point when they hold where each axis
+    takes its smallest and largest value: every corner of a grid (up to
+    :data:`MAX_CHECKED_CORNERS`), else each axis's extremes with the other axes at their
+    smallest and at their largest; for a zip sweep the points where some axis is extreme.
+    """
+    import itertools
+
+    axes = sweep.axes
+    ext = [(int(np.argmin(a.values)), int(np.argmax(a.values))) for a in axes]
+    if sweep.mode == "zip":
+        n = sweep.size
+        first, last = (0,) * len(axes), (n - 1,) * len(axes)
+        points = [("the first point of the sweep", first), ("the last point of the sweep", last)]
+        for i in sorted({j for e in ext for j in e}):
+            points.append((None, (i,) * len(axes)))
+    else:
+        first = tuple(0 for _ in axes)
+        last = tuple(len(a.values) - 1 for a in axes)
+        points = [("the first point of the sweep", first), ("the last point of the sweep", last)]
+        choices = [sorted(set(e)) for e in ext]
+        if math.prod(len(c) for c in choices) <= MAX_CHECKED_CORNERS:
+            points += [(None, idx) for idx in itertools.product(*choices)]
+        else:
+            lows, highs = tuple(e[0] for e in ext), tuple(e[1] for e in ext)
+            for k, e in enumerate(ext):
+                for base in (lows, highs):
+                    for j in e:
+                        points.append((None, base[:k] + (j,) + base[k + 1:]))
+    seen = set()
+    for name, idx in points:
+        if idx not in seen:
+            seen.add(idx)
+            yield name, idx
 
 
 def _with_values(data: dict, values: dict, by_kind: dict) -> dict:
@@ -531,7 +604,7 @@ def sweep_from_document(data: dict, where: SourceMap | None = None, *, source: s
         raise SpecError("no sweep: block; a sweep file is a spec plus a mapping such as "
                         "'sweep: {noise_floor: {from: -70 dB, to: -110 dB, step: 1 dB}}'",
                         file=where.file, line=1)
-    data = copy.deepcopy(data)
+    data = copy.deepcopy(plain_data(data))
     block = data.pop("sweep")
     spec = validate_spec(data, where)
     return build_sweep(spec, block, where, data, source=source or where.file, max_points=max_points)

@@ -41,7 +41,7 @@ GRID = """\
   noise_floor: {from: -85 dB, to: -115 dB, step: 10 dB}
   correlation: [-0.5, 0, 0.6]
   adc.samples_per_estimate: [1, 4]
-  front_end.gain: [1, 2]
+  front_end.gain: [1, 1.2]   # G A_max within the 2.5 V full scale
   adc.enob_loss: [0, 1.5]
 """
 
@@ -135,6 +135,10 @@ def test_csv_rows_equal_solve(tmp_path):
             want = getattr(case, k)
             if table and k in ("adc_bits_with_dither", "dither_v", "dither_lsb", "achieved_with_dither_rad"):
                 assert cells[k] == "", k            # a large sweep leaves the dither columns empty
+            elif (table and cells[k] == "" and not cells["dithered"] == "true"
+                  and k in ("adc_noise_allowed_v", "adc_snr_required_db", "adc_noise_density_allowed_db")):
+                continue                            # and the ADC noise room where it depends on the dither's
+                # correlation (budget._exact_bits: "left empty there (solve gives it)")
             elif want is None:
                 assert cells[k] == "", (k, cells[k])
             elif isinstance(want, bool):

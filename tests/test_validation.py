@@ -139,3 +139,85 @@ def test_full_scale_below_the_signal_is_refused():
     r = run("solve", BASELINE, "--set", "adc.full_scale=1 V")
     one_line_error(r, "adc.full_scale: is below the largest signal at the ADC", "amplitude.max", "got 1 V")
     validate_spec({**SPEC, "adc": {"full_scale": "2 V"}})    # the signal at full scale: accepted
+
+
+# ---------------------------------------------------------------------------------------
+# a sweep's values: every value, the key's own check, the rules across keys
+
+
+def _sweep(block: dict, spec: dict = SPEC):
+    return sweep_from_document({**copy.deepcopy(spec), "sweep": block})
+
+
+@pytest.mark.parametrize("key,values,message", [
+    ("front_end.gain", [1, 1e300, 2], r"sweep.front_end.gain\[1\]: must be between 1e-06 and 1e\+06 V/V .*got 1e\+300$"),
+    ("adc.enob_loss", [0, 40, 1], r"sweep.adc.enob_loss\[1\]: must be below 32 .*got 40$"),
+    ("sensor.mode_number", [2, 100000, 3], r"sweep.sensor.mode_number\[1\]: must be at most 100 .*got 100000$"),
+    ("adc.samples_per_estimate", [1, 10**12, 2],
+     r"sweep.adc.samples_per_estimate\[1\]: must be at most 1e\+09 .*got 1000000000000$"),
+    ("channel_noise_ratio", [1, 1e7], r"sweep.channel_noise_ratio\[1\]: must be between 1e-6 and 1e6 .*got 10000000$"),
+    ("systematics.share", [0.5, 1.0], r"sweep.systematics.share\[1\]: must be a fraction between 0 and 1"),
+    ("readout.carrier_phase", ["0 deg", "900 deg"], r"sweep.readout.carrier_phase\[1\]: must be within \+-720 deg"),
+])
+def test_a_swept_middle_value_gets_the_keys_own_check(key, values, message):
+    with pytest.raises(SpecError, match=message):
+        _sweep({key: values})
+
+
+def test_the_same_message_as_the_key_in_a_spec():
+    with pytest.raises(SpecError) as in_spec:
+        validate_spec({**SPEC, "front_end": {"gain": 1e300}})
+    with pytest.raises(SpecError) as in_sweep:
+        _sweep({"front_end.gain": [1, 1e300]})
+    assert in_sweep.value.message == in_spec.value.message
+    assert in_sweep.value.key == "sweep.front_end.gain[1]"
+
+
+@pytest.mark.parametrize("block,message", [
+    ({"front_end.gain": {"from": 1, "to": 1e300, "num": 5, "scale": "log"}},
+     r"sweep.front_end.gain: must be between 1e-06 and 1e\+06 V/V .*got 1e\+300 \(value 5 of 5\)"),
+    ({"sensor.mode_number": {"from": 2, "to": 100000, "num": 3}},
+     r"sweep.sensor.mode_number: must be at most 100 .*got 100000 \(value 3 of 3\)"),
+    ({"adc.enob_loss": {"from": 40, "to": 0, "step": 10}}, r"sweep.adc.enob_loss: must be below 32 .*\(value 1 of 5\)"),
+    ({"amplitude.min": {"from": "1e-320 V", "to": "1 mV", "num": 3}}, r"sweep.amplitude.min.from: is subnormal"),
+])
+def test_every_value_of_a_range_is_checked(block, message):
+    with pytest.raises(SpecError, match=message):
+        _sweep(block)
+
+
+def test_a_200_degree_target_in_the_middle_of_a_list_is_refused():
+    with pytest.raises(SpecError, match=r"target.angle_error: must be below 180 deg .*got 200 deg "
+                                        r"\(at the sweep point target.angle_error = 200 deg\)"):
+        _sweep({"target.angle_error": ["0.01 deg", "200 deg", "0.02 deg"]})
+
+
+def test_rules_across_keys_hold_at_every_corner_of_a_grid():
+    # first point (1.2, 2 V) and last point (1, 2.2 V) fit the 2.5 V full scale; the
+    # corner (1.2, 2.2 V) puts 2.64 V on the ADC
+    block = {"front_end.gain": [1.2, 1], "amplitude.max": ["2 V", "2.2 V"]}
+    with pytest.raises(SpecError, match=r"adc.full_scale: is below the largest signal at the ADC, front_end.gain x "
+                                        r"amplitude.max = 1.2 x 2.2 V = 2.64 V.*\(at the sweep point front_end.gain "
+                                        r"= 1.2, amplitude.max = 2.2 V\)"):
+        _sweep(block)
+    sw = _sweep({"front_end.gain": [1.1, 1], "amplitude.max": ["2 V", "2.2 V"]})    # 2.42 V: fits
+    assert sw.size == 4
+    # the electrical target n K psi* of a rotation target: largest at the largest n and psi*
+    rot = {**SPEC, "target": {"angle_error": "10 deg", "angle": "rotation"}}
+    with pytest.raises(SpecError, match=r"the electrical target per estimate must be below 180 deg"):
+        _sweep({"sensor.mode_number": [40, 2], "target.angle_error": ["1 deg", "20 deg"]}, rot)
+
+
+def test_rules_across_keys_hold_at_every_extreme_of_a_zip_sweep():
+    block = {"mode": "zip", "sensor.angular_gain": [0.3, 5, 0.2], "correlation": [0, 0.1, 0.2]}
+    with pytest.raises(SpecError, match=r"sensor.angular_gain: Bryan's factor is at most 1 .*got 5 "
+                                        r"\(at the sweep point sensor.angular_gain = 5, correlation = 0.1\)"):
+        _sweep(block)
+    # zip pairs amplitude.min < amplitude.max point by point: not a grid's corners
+    sw = _sweep({"mode": "zip", "amplitude.min": ["0.1 V", "1 V"], "amplitude.max": ["0.5 V", "2 V"]})
+    assert sw.size == 2
+
+
+def test_a_sweep_of_a_huge_m_is_refused_before_any_work():
+    with pytest.raises(SpecError, match=r"sweep.adc.samples_per_estimate: must be at most 1e\+09"):
+        _sweep({"adc.samples_per_estimate": {"from": 1, "to": 1e12, "num": 2}})
