@@ -53,13 +53,18 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from .errors import SpecError, UnitError
 from .budget import CLIP_SIGMAS
-from ._models import PositiveInt, PositiveNumber, PositiveVoltage, translate_error
+from ._models import translate_error
 from .spec import (
+    MAX_ADC_BITS,
     KeyedValueError,
     SourceMap,
     Spec,
+    _int_at_most,
+    _positive_ratio,
     apply_overrides,
+    key_check,
     load_document,
+    plain_data,
     validate_spec,
 )
 from .units import check_level_db, format_angle, format_quantity, parse_quantity
@@ -84,11 +89,23 @@ def _margin_db(v: object) -> float:
     return x
 
 
-def _density(v: object) -> float:
-    x = parse_quantity(v, "density")
-    if not x > 0:
-        raise UnitError(f"must be positive, got {v!r}")
-    return x
+#: the design's keys that stand for spec keys: the same check (and message) as there
+_SPEC_KEY_OF = {"gain": "front_end.gain", "full_scale": "adc.full_scale", "noise_density": "front_end.noise_density"}
+
+
+def _as_spec_key(name: str):
+    """The field type of design key ``name``: the check of the spec key it stands for."""
+    return Annotated[float, BeforeValidator(key_check(_SPEC_KEY_OF[name])),
+                     WithJsonSchema({"anyOf": [{"type": "number"}, {"type": "string"}]})]
+
+
+_adc_bits = _int_at_most(MAX_ADC_BITS, "no ADC has more bits")
+
+
+def _gain_mismatch(x: float, v: object, key: str) -> None:
+    if not -1.0 < x <= 1.0:
+        raise UnitError(f"{key}: a gain mismatch must be above -100 % (at -100 % a channel has no gain, below it a "
+                        f"negative one) and at most +100 %, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -122,14 +139,21 @@ def _signed(kind: str):
     return check
 
 
-def _measured(kind: str, *, signed: bool = True, phase: bool = False):
-    """A scalar value, or ``{value, calibrated_to}`` (and ``quadrature`` for the phase error)."""
+def _measured(kind: str, *, signed: bool = True, phase: bool = False, limit=None):
+    """A scalar value, or ``{value, calibrated_to}`` (and ``quadrature`` for the phase error).
+
+    ``limit(x, v, key)`` refuses values no part has (a gain mismatch of -100 %). A
+    residual after calibration must not exceed the value (in magnitude); the quadrature
+    takes the check of ``systematics.phase_error.quadrature`` (0 < q < 1).
+    """
     keys = ("value", "calibrated_to") + (("quadrature",) if phase else ())
 
     def parse(v, key):
         x = parse_quantity(v, kind)
         if not signed and x < 0:
             raise UnitError(f"{key}: must be zero or positive, got {v!r}")
+        if limit is not None:
+            limit(x, v, key)
         return x
 
     def check(v):
@@ -145,9 +169,17 @@ def _measured(kind: str, *, signed: bool = True, phase: bool = False):
                 if "quadrature" not in v:
                     raise UnitError(f"a phase error needs the quadrature wave's size: {{value: ..., quadrature: "
                                     f"1 %}}, got {v!r}")
-                q = parse_quantity(v["quadrature"], "ratio")
+                try:
+                    q = _positive_ratio(v["quadrature"])
+                except UnitError as exc:
+                    raise UnitError(f"quadrature: {exc} (the quadrature wave's amplitude over the main wave's)") \
+                        from None
+            value = parse(v["value"], "value")
             cal = None if v.get("calibrated_to") is None else parse(v["calibrated_to"], "calibrated_to")
-            return Measured(parse(v["value"], "value"), cal, q)
+            if cal is not None and abs(cal) > abs(value):
+                raise UnitError(f"calibrated_to: the residual after calibration ({v['calibrated_to']}) must not "
+                                f"exceed the value it calibrates ({v['value']}), got {v!r}")
+            return Measured(value, cal, q)
         if phase:
             raise UnitError(f"a phase error needs the quadrature wave's size: {{value: 1 mrad, quadrature: 1 %}}, "
                             f"got {v!r}")
@@ -172,16 +204,20 @@ class Design(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
 
-    adc_bits: PositiveInt = Field(description="ADC resolution N [bit]")
+    adc_bits: Annotated[int, BeforeValidator(_adc_bits),
+                        WithJsonSchema({"type": "integer", "minimum": 1, "maximum": MAX_ADC_BITS})] = Field(
+        description="ADC resolution N [bit]")
     noise_floor: Annotated[float, BeforeValidator(_level_db)] | None = Field(
         default=None, description="front-end noise at the ADC input, dB re noise_reference [dB]")
-    noise_density: Annotated[float, BeforeValidator(_density)] | None = Field(
+    noise_density: _as_spec_key("noise_density") | None = Field(
         default=None, description="input-referred noise density [V/sqrt(Hz)]; needs front_end.bandwidth")
-    gain: PositiveNumber | None = Field(default=None, description="front-end gain, overrides front_end.gain")
-    full_scale: PositiveVoltage | None = Field(default=None, description="ADC full scale, overrides adc.full_scale")
+    gain: _as_spec_key("gain") | None = Field(
+        default=None, description="front-end gain, overrides front_end.gain")
+    full_scale: _as_spec_key("full_scale") | None = Field(
+        default=None, description="ADC full scale, overrides adc.full_scale")
     margin: Annotated[float, BeforeValidator(_margin_db)] = Field(
         default=0.0, description="required margin on the angle error [dB]")
-    gain_mismatch: Annotated[Measured, BeforeValidator(_measured("ratio")), _ANY] | None = Field(
+    gain_mismatch: Annotated[Measured, BeforeValidator(_measured("ratio", limit=_gain_mismatch)), _ANY] | None = Field(
         default=None, description="channel-1 gain / channel-2 gain - 1 ('250 ppm'), or {value, calibrated_to}")
     offset: Annotated[Offsets, BeforeValidator(_offsets), _ANY] | None = Field(
         default=None, description="coherent offsets on the estimates at the ADC: {channel_1, channel_2} [V]")
@@ -271,7 +307,7 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
     import copy
 
     where = where or SourceMap("<design>", {(): ("<design>", None)})
-    data = copy.deepcopy(data)
+    data = copy.deepcopy(plain_data(data))
     block = data.pop("design", None)
     if block is None:
         raise SpecError("no design: block; a design file is a spec plus e.g. "
@@ -311,7 +347,26 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
         file, line = where.locate(("noise_floor",))
         raise SpecError(f"the spec gives {len(spec.noise_floor)} noise floors; a design needs one: set "
                         "design.noise_floor (or design.noise_density)", file=file, line=line, key="noise_floor")
-    spec = validate_spec(data, SourceMap(where.file, lines))
+    try:
+        spec = validate_spec(data, SourceMap(where.file, lines))
+    except SpecError as exc:
+        # an error in a value the design set names the design's key
+        moved = {"front_end.gain": "gain", "adc.full_scale": "full_scale", "noise_floor": "noise_floor",
+                 "front_end.noise_density": "noise_density"}
+        name = moved.get(exc.key or "")
+        if name is not None and getattr(design, name) is not None:
+            raise SpecError(exc.message, file=exc.file, line=exc.line, key=f"design.{name}", value=exc.value) \
+                from None
+        raise
+    if design.offset is not None:
+        for ch in ("channel_1", "channel_2"):
+            o = getattr(design.offset, ch)
+            if abs(o) >= spec.full_scale_v:
+                file, line = where.locate(("design", "offset", ch))
+                raise SpecError(f"an offset at the ADC must be below its full scale "
+                                f"({format_quantity(spec.full_scale_v, 'V')}): the converter would sit at one end, "
+                                f"got {format_quantity(o, 'V')}", file=file, line=line,
+                                key=f"design.offset.{ch}")
     return spec, design
 
 

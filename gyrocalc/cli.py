@@ -776,12 +776,13 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
         data.pop("design", None)
         spec = validate_spec(data, where)
     from .limits import check_simulation
-    from .sanity import check_enob_loss
+    from .sanity import check_adc_snr, check_enob_loss
 
     check_simulation(points=(1 if spec.amplitude.min == spec.amplitude.max else amplitudes) * angles, trials=trials,
                      samples_per_estimate=spec.adc.samples_per_estimate, where=where)
     if adc_bits is not None:
         check_enob_loss(spec.adc.enob_loss, adc_bits, file="--adc-bits", key="")
+        check_adc_snr(spec, adc_bits, file="--adc-bits", bits_key="--adc-bits", where=where)
     nf = spec.noise_floor[0]
     if adc_bits is None:
         # the bits `solve` asks for; without --noise-floor, at the spec's first reachable floor

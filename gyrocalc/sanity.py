@@ -7,10 +7,13 @@ physics; the CLI calls these at the top of a command (refusals) and after it
 
 from __future__ import annotations
 
+import math
+
 from .errors import SpecError
 from .spec import MAX_ADC_BITS, SourceMap, Spec, check_dbfs
 
-__all__ = ["MIN_TRUSTED_BITS", "solve_warnings", "validate_design", "check_enob_loss", "check_error_inputs"]
+__all__ = ["MIN_TRUSTED_BITS", "solve_warnings", "validate_design", "check_enob_loss", "check_adc_snr", "ideal_snr_db",
+           "check_error_inputs"]
 
 #: below this many bits the LSB/sqrt(12) quantisation model (uniform, independent error)
 #: is a poor description: with 3 bits there are 8 levels over the full scale
@@ -51,15 +54,47 @@ def check_enob_loss(enob_loss: float, adc_bits: int, *, file: str, line: int | N
                         f"all of them), got {enob_loss:g}", file=file, line=line, key=key or None, value=enob_loss)
 
 
+def ideal_snr_db(bits: float) -> float:
+    """SNR of an ideal quantiser of ``bits`` bits for a full-scale sine, 6.02 N + 1.76
+    (the datasheet rule, as the ``ideal_snr_db`` of a solve case; exactly
+    20 log10(2^N sqrt(3/2)), 0.01 dB more at 15 bits). [dB]"""
+    return 6.02 * bits + 1.76
+
+
+def check_adc_snr(spec: Spec, adc_bits: int, *, file: str, line: int | None = None, bits_key: str = "design.adc_bits",
+                  where: SourceMap | None = None) -> None:
+    """A datasheet SNR (or noise density, over the Nyquist band) better than the ideal
+    quantiser of the converter's bits (less adc.enob_loss) is a contradiction: no N-bit
+    converter has it (the model would set the converter's own noise to 0)."""
+    adc = spec.adc
+    if adc.snr is not None:
+        snr, key, shown = adc.snr, "adc.snr", f"{adc.snr:g} dB"
+    elif adc.noise_density is not None and adc.sample_rate is not None:
+        snr = -adc.noise_density - 10.0 * math.log10(0.5 * adc.sample_rate)
+        key, shown = "adc.noise_density", f"{adc.noise_density:g} dBFS/Hz (an SNR of {snr:.2f} dB over f_s/2)"
+    else:
+        return
+    effective = adc_bits - adc.enob_loss
+    ideal = ideal_snr_db(effective)
+    if snr > ideal + 1e-9:
+        of = f"{adc_bits}-bit" if adc.enob_loss == 0 else f"{adc_bits}-bit (less adc.enob_loss {adc.enob_loss:g})"
+        lfile, lline = where.locate(tuple(key.split("."))) if where is not None else (file, line)
+        raise SpecError(f"contradicts {bits_key} = {adc_bits}: the ideal SNR of a {of} converter is "
+                        f"6.02 x {effective:g} + 1.76 = {ideal:.2f} dB, and no {adc_bits}-bit converter has more; "
+                        f"give the SNR of the converter chosen or its bits, got {shown}", file=lfile, line=lline,
+                        key=key)
+
+
 def validate_design(spec: Spec, design, data: dict, where: SourceMap) -> None:
-    """Refuse a design no converter has: more than 32 bits, enob_loss >= bits, dBFS
-    against a noise reference other than the full scale."""
+    """Refuse a design no converter has: more than 32 bits, enob_loss >= bits, an SNR
+    better than the bits allow, dBFS against a noise reference other than the full scale."""
     if design.adc_bits > MAX_ADC_BITS:
         file, line = where.locate(("design", "adc_bits"))
         raise SpecError(f"must be at most {MAX_ADC_BITS} (no ADC has more bits), got {design.adc_bits}",
                         file=file, line=line, key="design.adc_bits", value=design.adc_bits)
     file, line = where.locate(("adc", "enob_loss"))
     check_enob_loss(spec.adc.enob_loss, design.adc_bits, file=file, line=line)
+    check_adc_snr(spec, design.adc_bits, file=file, where=where)
     block = data.get("design") if isinstance(data, dict) else None
     if isinstance(block, dict) and "noise_floor" in block:
         check_dbfs(block["noise_floor"], data.get("noise_reference", "full_scale"), where, ("design", "noise_floor"))

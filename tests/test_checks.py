@@ -90,7 +90,8 @@ def test_undithered_design_is_judged_on_its_real_error():
 
 def test_noise_density_equals_noise_floor():
     """5 uV/sqrt(Hz) over 100 Hz with gain 2 is 100 uV at the ADC = -88 dB re 2.5 V."""
-    base = {**SPEC, "front_end": {"bandwidth": "100 Hz", "gain": 1}}
+    base = {**SPEC, "front_end": {"bandwidth": "100 Hz", "gain": 1},
+            "amplitude": {"min": "200 mV", "max": "1 V"}}          # G A_max = 2 V within the 2.5 V full scale
     a = check_design(*design_from_mapping({**base, "design": {"adc_bits": 16, "noise_density": "5 uV/sqrt(Hz)",
                                                                "gain": 2}}))
     nf = 20 * math.log10(100e-6 / 2.5)

@@ -221,3 +221,96 @@ def test_rules_across_keys_hold_at_every_extreme_of_a_zip_sweep():
 def test_a_sweep_of_a_huge_m_is_refused_before_any_work():
     with pytest.raises(SpecError, match=r"sweep.adc.samples_per_estimate: must be at most 1e\+09"):
         _sweep({"adc.samples_per_estimate": {"from": 1, "to": 1e12, "num": 2}})
+
+
+# ---------------------------------------------------------------------------------------
+# the design block: the spec's checks for the keys it stands for, and refusals of parts
+# no read-out has
+
+
+def _design(design: dict, spec: dict = SPEC):
+    return design_from_document({**copy.deepcopy(spec), "design": {"adc_bits": 18, **design}})
+
+
+@pytest.mark.parametrize("design,message", [
+    ({"gain": 1e300}, r"design.gain: must be between 1e-06 and 1e\+06 V/V .*got 1e\+300"),
+    ({"gain": 1e-9}, r"design.gain: must be between 1e-06 and 1e\+06 V/V"),
+    ({"full_scale": "1 V"}, r"design.full_scale: is below the largest signal at the ADC, front_end.gain x "
+                            r"amplitude.max = 1 x 2 V = 2 V.*got 1 V"),
+    ({"noise_floor": "5 dB"}, r"design.noise_floor: a noise floor in dBFS must be 0 dB or below, got 5 dB"),
+    ({"adc_bits": 40}, r"design.adc_bits: must be at most 32 \(no ADC has more bits\), got 40"),
+    ({"noise_density": "1e400 V/sqrt(Hz)"}, r"design.noise_density: is beyond the float range"),
+])
+def test_design_keys_take_the_spec_keys_checks(design, message):
+    with pytest.raises(SpecError, match=message):
+        _design(design)
+
+
+def test_design_gain_has_the_message_of_front_end_gain():
+    with pytest.raises(SpecError) as in_spec:
+        validate_spec({**SPEC, "front_end": {"gain": 1e300}})
+    with pytest.raises(SpecError) as in_design:
+        _design({"gain": 1e300})
+    assert in_design.value.message == in_spec.value.message and in_design.value.key == "design.gain"
+
+
+@pytest.mark.parametrize("design,message", [
+    ({"gain_mismatch": "-100 %"}, r"design.gain_mismatch: value: a gain mismatch must be above -100 %"),
+    ({"gain_mismatch": "-200 %"}, r"design.gain_mismatch: value: a gain mismatch must be above -100 %.*got '-200 %'"),
+    ({"gain_mismatch": "150 %"}, r"and at most \+100 %, got '150 %'"),
+    ({"gain_mismatch": {"value": "1 %", "calibrated_to": "-100 %"}}, r"calibrated_to: a gain mismatch must be above"),
+    ({"phase_error": {"value": "1 mrad", "quadrature": "-5 %"}},
+     r"design.phase_error: quadrature: must be a ratio between 0 and 1 such as '1 %', got '-5 %'"),
+    ({"phase_error": {"value": "1 mrad", "quadrature": "200 %"}}, r"quadrature: must be a ratio between 0 and 1"),
+    ({"gain_mismatch": {"value": "100 ppm", "calibrated_to": "200 ppm"}},
+     r"design.gain_mismatch: calibrated_to: the residual after calibration \(200 ppm\) must not exceed the value "
+     r"it calibrates \(100 ppm\)"),
+    ({"inl": {"value": "1 LSB", "calibrated_to": "-2 LSB"}}, r"design.inl: calibrated_to: the residual"),
+    ({"offset": {"channel_1": "3 V"}},
+     r"design.offset.channel_1: an offset at the ADC must be below its full scale \(2.5 V\).*got 3 V"),
+    ({"offset": {"channel_2": "-2.5 V"}}, r"design.offset.channel_2: an offset at the ADC must be below"),
+])
+def test_design_parts_no_read_out_has_are_refused(design, message):
+    with pytest.raises(SpecError, match=message):
+        _design(design)
+
+
+def test_design_parts_within_their_limits_are_accepted():
+    spec, d = _design({"gain_mismatch": {"value": "-99 %", "calibrated_to": "1 %"},
+                       "phase_error": {"value": "1 mrad", "quadrature": "1 %"},
+                       "offset": {"channel_1": "2 V", "channel_2": "-1 mV"}})
+    assert d.gain_mismatch.effective == pytest.approx(0.01) and d.offset.channel_1 == pytest.approx(2.0)
+
+
+SNR_SPEC = {**SPEC, "adc": {"full_scale": "2.5 V", "snr": "98 dB"}}
+
+
+def test_an_snr_better_than_the_bits_allow_is_refused_as_contradictory():
+    with pytest.raises(SpecError, match=r"adc.snr: contradicts design.adc_bits = 15: the ideal SNR of a 15-bit "
+                                        r"converter is 6.02 x 15 \+ 1.76 = 92.06 dB, .*got 98 dB"):
+        _design({"adc_bits": 15, "noise_floor": "-110 dB"}, SNR_SPEC)
+    # 16 bits: ideal 98.08 dB, so 98 dB is a datasheet figure such a converter can have
+    rep = check_design(*_design({"adc_bits": 16, "noise_floor": "-110 dB"}, SNR_SPEC))
+    assert {c.name for c in rep.checks} >= {"angle_error", "clipping"}
+    # the enob loss lowers what the converter can reach
+    lossy = {**SPEC, "adc": {"full_scale": "2.5 V", "snr": "98 dB", "enob_loss": 1}}
+    with pytest.raises(SpecError, match=r"adc.snr: contradicts design.adc_bits = 16: .*less adc.enob_loss 1"):
+        _design({"adc_bits": 16, "noise_floor": "-110 dB"}, lossy)
+
+
+def test_an_adc_noise_density_better_than_the_bits_allow_is_refused():
+    timed = {**SPEC, "sensor": {"frequency": "5 kHz"}, "readout": {"bandwidth": "50 Hz"},
+             "front_end": {"gain": 1},
+             "adc": {"full_scale": "2.5 V", "sample_rate": "100 kHz", "noise_density": "-160 dBFS/Hz"}}
+    # -160 dBFS/Hz over 50 kHz is an SNR of 113 dB: more than 16 bits' 98.08 dB
+    with pytest.raises(SpecError, match=r"adc.noise_density: contradicts design.adc_bits = 16: .*an SNR of 113.01 dB"):
+        _design({"adc_bits": 16, "noise_floor": "-110 dB"}, timed)
+
+
+def test_check_and_simulate_refuse_the_contradiction_on_the_command_line(tmp_path):
+    p = tmp_path / "d.yaml"
+    p.write_text(Path(BASELINE).read_text().replace("enob_loss: 0", "enob_loss: 0\n  snr: 98 dB")
+                 + "design:\n  adc_bits: 15\n  noise_floor: -110 dB\n")
+    one_line_error(run("check", p), "adc.snr: contradicts design.adc_bits = 15", "92.06 dB", "got 98 dB")
+    r = run("simulate", BASELINE, "--set", "adc.snr=98 dB", "--adc-bits", "15", "--trials", "10", "--angles", "4")
+    one_line_error(r, "adc.snr: contradicts --adc-bits = 15")
