@@ -22,6 +22,33 @@ from .errors import ExitStatus, GyrocalcError  # noqa: E402
 __all__ = ["main"]
 
 
+class _AsciiNumber:
+    """A click number type that takes only ASCII digits (Python's int() and float() also
+    read full-width and other Unicode digits: ``--trials ２０`` is not a number here)."""
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, str) and not value.isascii():
+            from .units import _ascii_hint
+
+            self.fail(f"{_ascii_hint(value) or 'a number is ASCII text; '}got {value!r}", param, ctx)
+        return super().convert(value, param, ctx)
+
+
+class _Float(_AsciiNumber, click.types.FloatParamType):
+    pass
+
+
+class _Int(_AsciiNumber, click.types.IntParamType):
+    pass
+
+
+class _IntRange(_AsciiNumber, click.IntRange):
+    pass
+
+
+_FLOAT, _INT = _Float(), _Int()
+
+
 class _Signalled(BaseException):
     """SIGTERM or SIGHUP, raised in the main thread so that cleanup runs as for Ctrl-C."""
 
@@ -387,11 +414,11 @@ def _query_options(f=None, *, exclude=()):
             elif name == "rotation":
                 f = click.option(opt, name, is_flag=True, default=False, help=help_)(f)
             elif name == "correlation":
-                f = click.option(opt, "-r", name, type=float, help=help_)(f)
+                f = click.option(opt, "-r", name, type=_FLOAT, help=help_)(f)
             elif name in ("samples", "mode_number"):
-                f = click.option(opt, name, type=int, help=help_)(f)
+                f = click.option(opt, name, type=_INT, help=help_)(f)
             elif name in ("gain", "enob_loss", "angular_gain"):
-                f = click.option(opt, name, type=float, help=help_)(f)
+                f = click.option(opt, name, type=_FLOAT, help=help_)(f)
             else:
                 f = click.option(opt, name, help=help_)(f)
         return f
@@ -637,13 +664,13 @@ def _is_bare(text: str) -> bool:
 @click.option("--angle", help="Electrical angle alpha, e.g. '30 deg'.")
 @click.option("--sigma", required=True, help="Noise standard deviation on U1, e.g. '5 mV'.")
 @click.option("--sigma2", help="Noise standard deviation on U2 (default: --sigma).")
-@click.option("-r", "--correlation", type=float, default=0.0, show_default=True, help="Noise correlation r.")
+@click.option("-r", "--correlation", type=_FLOAT, default=0.0, show_default=True, help="Noise correlation r.")
 @click.option("--method", type=click.Choice(_ERROR_METHODS + ("all",)), default="all", show_default=True)
-@click.option("--seed", type=click.IntRange(0, None), default=0, show_default=True, help="Monte Carlo seed.")
-@click.option("--digits", type=click.IntRange(1, 6), default=2, show_default=True,
+@click.option("--seed", type=_IntRange(0, None), default=0, show_default=True, help="Monte Carlo seed.")
+@click.option("--digits", type=_IntRange(1, 6), default=2, show_default=True,
               help="Monte Carlo: significant digits for adaptive stopping (JCGM 101 7.9).")
-@click.option("--trials", type=click.IntRange(2, None), help="Monte Carlo: a fixed number of trials instead.")
-@click.option("--max-trials", type=click.IntRange(2, None), default=10_000_000, show_default=True)
+@click.option("--trials", type=_IntRange(2, None), help="Monte Carlo: a fixed number of trials instead.")
+@click.option("--max-trials", type=_IntRange(2, None), default=10_000_000, show_default=True)
 @_FORMAT
 @_OUTPUT
 def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, digits, trials, max_trials, fmt,
@@ -725,17 +752,17 @@ def error(u1, u2, amplitude, angle, sigma, sigma2, correlation, method, seed, di
 @main.command(short_help="Simulate the read-out chain sample by sample.")
 @click.argument("spec_file", required=False, type=click.Path(dir_okay=False))
 @_set_option("--set correlation=0.5, or in a design file --set design.adc_bits=16")
-@click.option("--adc-bits", type=click.IntRange(1, 32), help="ADC bits (default: what `solve` requires).")
+@click.option("--adc-bits", type=_IntRange(1, 32), help="ADC bits (default: what `solve` requires).")
 @click.option("--noise-floor", help="Noise floor to simulate (default: the spec's first that meets the target; "
                                     "in a design file it replaces the design's noise).")
 @_query_options(exclude=("noise_floor",))
-@click.option("--angles", type=click.IntRange(1, 100_000), default=360, show_default=True,
+@click.option("--angles", type=_IntRange(1, 100_000), default=360, show_default=True,
               help="Number of electrical angles over the full circle.")
-@click.option("--amplitudes", type=click.IntRange(2, 1000), default=2, show_default=True,
+@click.option("--amplitudes", type=_IntRange(2, 1000), default=2, show_default=True,
               help="Number of amplitudes from A_min to A_max (log-spaced).")
-@click.option("--trials", type=click.IntRange(2, None), default=2000, show_default=True,
+@click.option("--trials", type=_IntRange(2, None), default=2000, show_default=True,
               help="Independent estimates per (amplitude, angle).")
-@click.option("--seed", type=click.IntRange(0, None), default=0, show_default=True)
+@click.option("--seed", type=_IntRange(0, None), default=0, show_default=True)
 @_FORMAT
 @_OUTPUT
 def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, trials, seed, fmt, output, **flags):

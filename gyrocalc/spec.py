@@ -712,15 +712,6 @@ class Spec:
                                   f"the error of a uniformly random angle ({math.degrees(UNIFORM_ANGLE_RMS):.4g} deg "
                                   "rms = 180 deg/sqrt(3)): any reading meets it; raise the level or lower "
                                   "target.angle_error", self.target.level.text)
-        if self.adc.full_scale is not None:
-            signal = self.front_end.gain * self.amplitude.max
-            if signal > self.adc.full_scale * (1.0 + 1e-12):
-                raise KeyedValueError("adc.full_scale", f"is below the largest signal at the ADC, front_end.gain x "
-                                      f"amplitude.max = {self.front_end.gain:g} x "
-                                      f"{format_quantity(self.amplitude.max, 'V')} = {format_quantity(signal, 'V')}: "
-                                      "the ADC would clip every sample at the largest amplitude; raise "
-                                      "adc.full_scale or lower the gain, got "
-                                      f"{format_quantity(self.adc.full_scale, 'V')}")
         if self.noise_reference == "full_scale":
             for i, nf in enumerate(self.noise_floor or ()):
                 if nf > 0:
@@ -1327,7 +1318,41 @@ def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
         from ._models import validate_with_pydantic
 
         spec = validate_with_pydantic(data, where)
+    check_full_scale(spec, where)
     return resolve(spec)
+
+
+#: the keys whose values make the largest signal at the ADC and its full scale
+_SIGNAL_KEYS = (("adc", "full_scale"), ("front_end", "gain"), ("amplitude", "max"))
+
+
+def check_full_scale(spec: Spec, where: SourceMap) -> None:
+    """Refuse a full scale below the largest signal, G A_max > FS: the ADC would clip
+    every sample at the largest amplitude (the model has no answer there: no bits meet
+    any target).
+
+    The error is located at whichever of adc.full_scale, front_end.gain and
+    amplitude.max was set on the command line (``--set``, a flag), else at adc.full_scale.
+    """
+    fs = spec.adc.full_scale
+    if fs is None:
+        return
+    g, a_max = spec.front_end.gain, spec.amplitude.max
+    signal = g * a_max
+    if not signal > fs * (1.0 + 1e-12):
+        return
+    def volts(x):
+        return format_quantity(x, "V") if 1e-12 <= x < 1e12 else f"{x:g} V"
+
+    located = [(k, where.locate(k)) for k in _SIGNAL_KEYS]
+    key, (file, line) = next(((k, w) for k, w in located if k in where.lines and str(w[0]).startswith("--")),
+                             located[0])
+    shown = {"adc": volts(fs), "front_end": f"{g:g}", "amplitude": volts(a_max)}
+    raise SpecError(f"adc.full_scale ({volts(fs)}) is below the largest signal at the ADC, "
+                    f"front_end.gain x amplitude.max = {g:g} x {volts(a_max)} = "
+                    f"{volts(signal)}: the ADC would clip every sample at the largest amplitude; "
+                    f"raise adc.full_scale or lower the gain or amplitude.max, got {shown[key[0]]}",
+                    file=file, line=line, key=".".join(key))
 
 
 def resolve(spec: Spec) -> Spec:

@@ -132,13 +132,22 @@ def test_bad_numpy_values_raise_spec_error():
 
 
 def test_full_scale_below_the_signal_is_refused():
-    msg = (r"adc.full_scale: is below the largest signal at the ADC, front_end.gain x amplitude.max = 2 x 2 V = 4 V: "
-           r"the ADC would clip every sample .*got 2.5 V")
+    msg = (r"adc.full_scale: adc.full_scale \(2.5 V\) is below the largest signal at the ADC, front_end.gain x "
+           r"amplitude.max = 2 x 2 V = 4 V: the ADC would clip every sample .*got 2.5 V")
     with pytest.raises(SpecError, match=msg):
         validate_spec({**SPEC, "front_end": {"gain": 2, "bandwidth": "100 Hz"}})
-    r = run("solve", BASELINE, "--set", "adc.full_scale=1 V")
-    one_line_error(r, "adc.full_scale: is below the largest signal at the ADC", "amplitude.max", "got 1 V")
     validate_spec({**SPEC, "adc": {"full_scale": "2 V"}})    # the signal at full scale: accepted
+
+
+@pytest.mark.parametrize("override,key,value", [("adc.full_scale=1 V", "adc.full_scale", "1 V"),
+                                                ("amplitude.max=3 V", "amplitude.max", "3 V"),
+                                                ("amplitude.max=1e300", "amplitude.max", "1e+300 V")])
+def test_full_scale_below_the_signal_names_the_key_set_on_the_command_line(override, key, value):
+    r = run("solve", BASELINE, "--set", override)
+    one_line_error(r, f"error: --set {override}: {key}: adc.full_scale (", "is below the largest signal at the ADC",
+                   f"got {value}")
+    one_line_error(run("solve", BASELINE, "--gain", "2"), "error: --gain: front_end.gain: ", "= 2 x 2 V = 4 V",
+                   "got 2")
 
 
 # ---------------------------------------------------------------------------------------
@@ -196,8 +205,8 @@ def test_rules_across_keys_hold_at_every_corner_of_a_grid():
     # first point (1.2, 2 V) and last point (1, 2.2 V) fit the 2.5 V full scale; the
     # corner (1.2, 2.2 V) puts 2.64 V on the ADC
     block = {"front_end.gain": [1.2, 1], "amplitude.max": ["2 V", "2.2 V"]}
-    with pytest.raises(SpecError, match=r"adc.full_scale: is below the largest signal at the ADC, front_end.gain x "
-                                        r"amplitude.max = 1.2 x 2.2 V = 2.64 V.*\(at the sweep point front_end.gain "
+    with pytest.raises(SpecError, match=r"adc.full_scale: adc.full_scale \(2.5 V\) is below the largest signal at the "
+                                        r"ADC, front_end.gain x amplitude.max = 1.2 x 2.2 V = 2.64 V.*\(at the sweep point front_end.gain "
                                         r"= 1.2, amplitude.max = 2.2 V\)"):
         _sweep(block)
     sw = _sweep({"front_end.gain": [1.1, 1], "amplitude.max": ["2 V", "2.2 V"]})    # 2.42 V: fits
@@ -235,8 +244,8 @@ def _design(design: dict, spec: dict = SPEC):
 @pytest.mark.parametrize("design,message", [
     ({"gain": 1e300}, r"design.gain: must be between 1e-06 and 1e\+06 V/V .*got 1e\+300"),
     ({"gain": 1e-9}, r"design.gain: must be between 1e-06 and 1e\+06 V/V"),
-    ({"full_scale": "1 V"}, r"design.full_scale: is below the largest signal at the ADC, front_end.gain x "
-                            r"amplitude.max = 1 x 2 V = 2 V.*got 1 V"),
+    ({"full_scale": "1 V"}, r"design.full_scale: adc.full_scale \(1 V\) is below the largest signal at the ADC, "
+                            r"front_end.gain x amplitude.max = 1 x 2 V = 2 V.*got 1 V"),
     ({"noise_floor": "5 dB"}, r"design.noise_floor: a noise floor in dBFS must be 0 dB or below, got 5 dB"),
     ({"adc_bits": 40}, r"design.adc_bits: must be at most 32 \(no ADC has more bits\), got 40"),
     ({"noise_density": "1e400 V/sqrt(Hz)"}, r"design.noise_density: is beyond the float range"),
@@ -314,3 +323,17 @@ def test_check_and_simulate_refuse_the_contradiction_on_the_command_line(tmp_pat
     one_line_error(run("check", p), "adc.snr: contradicts design.adc_bits = 15", "92.06 dB", "got 98 dB")
     r = run("simulate", BASELINE, "--set", "adc.snr=98 dB", "--adc-bits", "15", "--trials", "10", "--angles", "4")
     one_line_error(r, "adc.snr: contradicts --adc-bits = 15")
+
+
+@pytest.mark.parametrize("args", [("solve", BASELINE, "--gain", "１"), ("solve", BASELINE, "--correlation", "０.３"),
+                                  ("solve", BASELINE, "--samples", "٢"),
+                                  ("simulate", BASELINE, "--trials", "２０", "--angles", "4"),
+                                  ("error", "--u1", "0", "--u2", "1 V", "--sigma", "1 mV", "--seed", "７")])
+def test_number_flags_take_only_ascii_digits(args):
+    r = run(*args)
+    assert r.exit_code == 2 and "only the ASCII digits 0-9 make a number" in r.stderr, (r.stdout, r.stderr)
+
+
+def test_quantity_flags_take_only_ascii_digits():
+    one_line_error(run("solve", BASELINE, "--target", "１ deg"),
+                   "error: --target: target.angle_error: only the ASCII digits 0-9 make a number")
