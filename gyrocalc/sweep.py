@@ -346,7 +346,8 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
     where : SourceMap
         Line map of the document (the block's keys are under ``("sweep", key)``).
     data : dict, optional
-        The raw spec mapping, to re-validate the whole spec at the first and last points.
+        The raw spec mapping, to re-validate the whole spec at the first and last points
+        and where the axes are extreme.
     source : str
         The file, for messages and the result.
     max_points : int
