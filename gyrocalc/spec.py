@@ -1341,6 +1341,7 @@ def check_full_scale(spec: Spec, where: SourceMap) -> None:
     signal = g * a_max
     if not signal > fs * (1.0 + 1e-12):
         return
+
     def volts(x):
         return format_quantity(x, "V") if 1e-12 <= x < 1e12 else f"{x:g} V"
 
