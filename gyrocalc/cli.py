@@ -82,10 +82,45 @@ def _silence_stdout() -> None:
 
 
 def _say(text: str) -> None:
+    """One message on stderr, over-long values in it cut (see gyrocalc._terminal.shorten)."""
+    from ._terminal import shorten_message
+
     try:
-        click.echo(text, err=True)
+        click.echo(shorten_message(text), err=True)
     except OSError:  # stderr is gone too: the exit status says it
         pass
+
+
+def _terminal_streams():
+    """Wrap stdout and stderr for a command (see gyrocalc._terminal); returns what to restore.
+
+    A stream the process started without (``>&-``: ``None``) becomes a
+    :class:`~gyrocalc._terminal.ClosedStream`: output to a closed stdout is an error
+    (exit 2, the message on stderr) and not a traceback, notes and warnings to a closed
+    stderr are dropped (the exit status is the command's); any other stream is a
+    :class:`~gyrocalc._terminal.TextFilter`, which writes what its encoding cannot
+    encode as ASCII.
+    """
+    from ._terminal import ClosedStream, TextFilter
+
+    old = (sys.stdout, sys.stderr)
+    new = []
+    for stream, name in zip(old, ("standard output", "standard error")):
+        if stream is None:
+            new.append(ClosedStream(name, discard=name == "standard error"))
+        elif isinstance(stream, (TextFilter, ClosedStream)):
+            new.append(stream)
+        else:
+            new.append(TextFilter(stream))
+    sys.stdout, sys.stderr = new
+    return old
+
+
+def _click_error_line(exc) -> str:
+    """click's usage error as one line: "error: Invalid value for '--seed': ...", without
+    its "Usage:" and "Try ... --help" lines (``--help`` itself is unchanged)."""
+    message = " ".join(exc.format_message().split())
+    return f"error: {message}"
 
 
 #: the exit status a command has decided before its output is written (check's verdict)
@@ -122,6 +157,7 @@ class _Group(click.Group):
         _RESULT[0] = ExitStatus.OK
         show_tb = "--traceback" in argv
         old_signals = _catch_signals()
+        old_streams = _terminal_streams()
         try:
             with warnings.catch_warnings():
                 # numpy's floating-point RuntimeWarnings are not for the user (results that
@@ -136,7 +172,7 @@ class _Group(click.Group):
             click.echo(exc.ctx.get_help())
             code = ExitStatus.OK
         except click.ClickException as exc:
-            exc.show()
+            _say(_click_error_line(exc))
             code = ExitStatus.BAD_INPUT if exc.exit_code not in (0, 1) else exc.exit_code
         except (click.Abort, KeyboardInterrupt):
             if show_tb:
@@ -177,6 +213,7 @@ class _Group(click.Group):
                 code = ExitStatus.BAD_INPUT
         finally:
             _restore_signals(old_signals)
+            sys.stdout, sys.stderr = old_streams
         if standalone_mode:
             sys.exit(int(code))
         return int(code)
@@ -207,12 +244,17 @@ def _console(stderr: bool = False):
             raise BrokenPipeError(32, "Broken pipe")
 
     Console = _Console  # noqa: N806
+    from ._terminal import terminal_environ
+
     stream = sys.stderr if stderr else sys.stdout
-    if stream.isatty() or os.environ.get("COLUMNS", "").isdigit():
-        # a terminal, or a width given by COLUMNS (rich reads it): tables fit it, text wraps at words
-        return Console(stderr=stderr, highlight=False)
+    # COLUMNS and LINES as rich reads them, clamped (a tiny width raised to MIN_COLUMNS) or
+    # dropped when unusable (0, -5, abc, a non-ASCII digit): never an empty table, never a traceback
+    environ = terminal_environ()
+    if stream.isatty() or "COLUMNS" in environ:
+        # a terminal, or a width given by COLUMNS: tables fit it, text wraps at words
+        return Console(stderr=stderr, highlight=False, _environ=environ)
     # piped or redirected: no hard wrapping in the middle of a value (grep, logs)
-    return Console(stderr=stderr, highlight=False, soft_wrap=True, width=200)
+    return Console(stderr=stderr, highlight=False, soft_wrap=True, width=200, _environ=environ)
 
 
 def _inputs() -> list:
@@ -250,7 +292,10 @@ def _messages(prefix: str, messages) -> None:
     from .report import wrap_message
 
     for m in messages:
-        click.echo(wrap_message(prefix, m, sys.stderr), err=True)
+        try:
+            click.echo(wrap_message(prefix, m, sys.stderr), err=True)
+        except OSError:  # stderr closed (2>&-) or its reader gone: the result stands
+            return
 
 
 # ---------------------------------------------------------------------------------------
@@ -1162,7 +1207,7 @@ def check(design_files, fmt, output, junit, overrides, **flags):
             # are still checked; bad input wins: exit 2
             if show_tb:
                 raise
-            click.echo(f"error: {exc}", err=True)
+            _say(f"error: {exc}")
             results.append(LoadError("<stdin>" if str(path) == "-" else str(path), type(exc).__name__, str(exc)))
             continue
         results.append(check_design(spec, design, source=source))

@@ -95,18 +95,17 @@ def wrap_message(prefix: str, message: str, stream) -> str:
     """``prefix: message`` for ``stream`` (stderr): on a terminal, or when COLUMNS is set,
     wrapped at words to that width with continuation lines indented (never inside a word
     or a number); one line when piped without COLUMNS (grep, logs)."""
-    import os
     import shutil
     import textwrap
 
-    columns = os.environ.get("COLUMNS", "")
-    if columns.isdigit():
-        width = int(columns)
-    elif getattr(stream, "isatty", lambda: False)():
+    from ._terminal import MIN_COLUMNS, terminal_columns
+
+    width = terminal_columns()  # None when unset or unusable (0, abc, a non-ASCII digit)
+    if width is None:
+        if not getattr(stream, "isatty", lambda: False)():
+            return f"{prefix}: {message}"
         width = shutil.get_terminal_size().columns
-    else:
-        return f"{prefix}: {message}"
-    return textwrap.fill(message, width=max(width, 20), initial_indent=f"{prefix}: ", subsequent_indent="  ",
+    return textwrap.fill(message, width=max(width, MIN_COLUMNS), initial_indent=f"{prefix}: ", subsequent_indent="  ",
                          break_long_words=False, break_on_hyphens=False)
 
 
@@ -167,6 +166,22 @@ def _col(t, header: str, justify: str = "right", wrap: bool = False) -> None:
     t.add_column(header, justify=justify, no_wrap=not wrap, overflow="fold")
 
 
+def _encodable(t, console, drop=()) -> list:
+    """Table ``t``'s headers and text cells in what ``console``'s stream can encode (ASCII
+    stand-ins, see :func:`gyrocalc._terminal.to_ascii`), before the columns are measured,
+    so that a table on a non-UTF-8 terminal stays aligned; returns ``drop`` likewise."""
+    from ._terminal import to_ascii
+
+    enc = console.encoding
+    if enc.startswith("utf"):
+        return list(drop)
+    for c in t.columns:
+        if isinstance(c.header, str):
+            c.header = to_ascii(c.header, enc)
+        c._cells = [to_ascii(x, enc) if isinstance(x, str) else x for x in c._cells]
+    return [to_ascii(h, enc) if isinstance(h, str) else h for h in drop]
+
+
 def _print_table(t, console, drop=()) -> None:
     """Print table ``t`` within the console's width without cutting or splitting a number.
 
@@ -177,6 +192,7 @@ def _print_table(t, console, drop=()) -> None:
     """
     from rich.measure import Measurement
 
+    drop = _encodable(t, console, drop)
     width = console.width
     opts = console.options.update_width(max(width, 10_000))
 
