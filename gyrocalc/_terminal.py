@@ -131,11 +131,16 @@ class TextFilter:
 
     Everything but :meth:`write` is the wrapped stream's (``isatty``, ``fileno``,
     ``encoding``, ...), except ``buffer``: hidden, so that click writes text here
-    instead of re-encoding an ASCII stream's bytes as UTF-8.
+    instead of re-encoding an ASCII stream's bytes as UTF-8. With ``drop_on_error``
+    (stderr) a write or flush that fails (a descriptor closed by ``2>&-``, a reader
+    gone) drops the text, then everything after it: notes and warnings cannot be shown,
+    the exit status still tells the result.
     """
 
-    def __init__(self, stream):
+    def __init__(self, stream, drop_on_error: bool = False):
         self._stream = stream
+        self._drop_on_error = drop_on_error
+        self._broken = False
         encoding = getattr(stream, "encoding", None) or "utf-8"
         try:
             self._encoding = codecs.lookup(encoding).name
@@ -151,7 +156,25 @@ class TextFilter:
             raise TypeError(f"write() argument must be str, not {type(text).__name__}")
         if not text.isascii():
             text = to_ascii(text, self._encoding)
-        return self._stream.write(text)
+        if self._broken:
+            return len(text)
+        try:
+            return self._stream.write(text)
+        except OSError:
+            if not self._drop_on_error:
+                raise
+            self._broken = True
+            return len(text)
+
+    def flush(self) -> None:
+        if self._broken:
+            return
+        try:
+            self._stream.flush()
+        except OSError:
+            if not self._drop_on_error:
+                raise
+            self._broken = True
 
     def writelines(self, lines) -> None:
         for line in lines:

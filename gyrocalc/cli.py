@@ -2,8 +2,15 @@
 
 Exit status: 0 success or check passed (also when the reader of a pipe closed it early),
 1 a design check failed, 2 bad input or usage (or output that cannot be written),
-130 interrupted (Ctrl-C), 143 SIGTERM, 129 SIGHUP. Errors are one line on stderr;
+130 interrupted (Ctrl-C), 143 SIGTERM, 129 SIGHUP. Errors are one line on stderr (click's
+usage errors too), a long value in them cut to its first 60 and last 20 characters;
 ``--traceback`` shows the Python traceback instead.
+
+Any terminal (see gyrocalc._terminal): what the stream's encoding cannot encode is
+written in ASCII (u, deg, <=, ->, OK, FAIL, sqrt, +/-); a closed stdout is exit 2 with
+one line on stderr, a closed stderr drops the notes and keeps the status. COLUMNS is
+honoured between 40 and 1000 (a smaller width is raised to 40, a larger lowered to
+1000) and ignored when it is not a positive number in ASCII digits.
 """
 
 from __future__ import annotations
@@ -97,9 +104,9 @@ def _terminal_streams():
     A stream the process started without (``>&-``: ``None``) becomes a
     :class:`~gyrocalc._terminal.ClosedStream`: output to a closed stdout is an error
     (exit 2, the message on stderr) and not a traceback, notes and warnings to a closed
-    stderr are dropped (the exit status is the command's); any other stream is a
-    :class:`~gyrocalc._terminal.TextFilter`, which writes what its encoding cannot
-    encode as ASCII.
+    stderr (or one whose writes fail) are dropped (the exit status is the command's);
+    any other stream is a :class:`~gyrocalc._terminal.TextFilter`, which writes what its
+    encoding cannot encode as ASCII.
     """
     from ._terminal import ClosedStream, TextFilter
 
@@ -111,7 +118,7 @@ def _terminal_streams():
         elif isinstance(stream, (TextFilter, ClosedStream)):
             new.append(stream)
         else:
-            new.append(TextFilter(stream))
+            new.append(TextFilter(stream, drop_on_error=name == "standard error"))
     sys.stdout, sys.stderr = new
     return old
 
