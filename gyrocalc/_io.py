@@ -178,27 +178,33 @@ def resolve_output(path, option: str = "-o", inputs=()) -> OutputTarget:
                         option=option, ident=(st.st_dev, st.st_ino))
 
 
-def display_name(name) -> str:
-    """A file name as reports and tables show it: printable and encodable in UTF-8.
+#: what a terminal or a report must not show raw: C0 and C1 controls, DEL, lone surrogates
+_UNSHOWABLE = re.compile("[\x00-\x1f\x7f-\x9f\ud800-\udfff]")
+
+
+def _escape(m) -> str:
+    c = ord(m.group())
+    if 0xDC80 <= c <= 0xDCFF:  # surrogateescape: the undecodable byte c - 0xDC00
+        return f"\\x{c - 0xDC00:02x}"
+    return f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}"
+
+
+def escape_characters(text: str, pattern: re.Pattern = _UNSHOWABLE) -> str:
+    """``text`` with every character ``pattern`` matches written as a backslash escape.
 
     A lone surrogate that stands for an undecodable byte (Python's surrogateescape: a
-    file name ``b'design-\\xff.yaml'`` is ``'design-\\udcff.yaml'``) is written as that
-    byte's escape ``\\xff``, any other lone surrogate as ``\\uXXXX``, and a control
-    character (C0, DEL, C1: ``\\x1b`` would drive the terminal) as ``\\xNN``. Any other
-    name is returned as it is.
+    file name ``b'design-\\xff.yaml'`` is ``'design-\\udcff.yaml'``) becomes that byte's
+    escape ``\\xff``, any other character above U+00FF ``\\uXXXX``, the rest ``\\xNN``.
+    The default pattern matches what a terminal must not receive raw (C0 and C1
+    controls, DEL: ``\\x1b`` would drive it) and what UTF-8 cannot encode (lone surrogates).
     """
-    text = os.fsdecode(name) if isinstance(name, bytes) else str(name)
-
-    def escape(m) -> str:
-        c = ord(m.group())
-        if 0xDC80 <= c <= 0xDCFF:
-            return f"\\x{c - 0xDC00:02x}"
-        return f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}"
-
-    return _UNSHOWABLE.sub(escape, text)
+    return pattern.sub(_escape, text)
 
 
-_UNSHOWABLE = re.compile("[\x00-\x1f\x7f-\x9f\ud800-\udfff]")
+def display_name(name) -> str:
+    """A file name as reports and tables show it: printable and encodable in UTF-8
+    (:func:`escape_characters`); any other name is returned as it is."""
+    return escape_characters(os.fsdecode(name) if isinstance(name, bytes) else str(name))
 
 
 def _block_signals():

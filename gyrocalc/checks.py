@@ -320,7 +320,8 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
         design = Design.model_validate(block)
     except ValidationError as exc:
         raise translate_error(exc, block, where, root=Design, prefix=("design",)) from None
-    spec = validate_spec(data, where)          # the spec part on its own, as written
+    # the spec part on its own, as written; a clipping design is judged, not refused
+    spec = validate_spec(data, where, allow_clipping=True)
     lines = dict(where.lines)
     if design.gain is not None:
         data.setdefault("front_end", {})["gain"] = design.gain
@@ -348,7 +349,7 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
         raise SpecError(f"the spec gives {len(spec.noise_floor)} noise floors; a design needs one: set "
                         "design.noise_floor (or design.noise_density)", file=file, line=line, key="noise_floor")
     try:
-        spec = validate_spec(data, SourceMap(where.file, lines))
+        spec = validate_spec(data, SourceMap(where.file, lines), allow_clipping=True)
     except SpecError as exc:
         # an error in a value the design set names the design's key
         moved = {"front_end.gain": "gain", "adc.full_scale": "full_scale", "noise_floor": "noise_floor",

@@ -31,7 +31,7 @@ __all__ = ["main"]
 
 class _AsciiNumber:
     """A click number type that takes only ASCII digits (Python's int() and float() also
-    read full-width and other Unicode digits: ``--trials ２０`` is not a number here)."""
+    read full-width and other Unicode digits: ``--trials`` in full-width digits (U+FF10..U+FF19) is not a number here)."""
 
     def convert(self, value, param, ctx):
         if isinstance(value, str) and not value.isascii():
@@ -116,11 +116,14 @@ def _silence_stdout() -> None:
 
 
 def _say(text: str) -> None:
-    """One message on stderr, over-long values in it cut (see gyrocalc._terminal.shorten)."""
+    """One message on stderr: control characters escaped (a file name with ESC in it must
+    not drive the terminal, see gyrocalc._io.escape_characters), over-long values cut
+    (gyrocalc._terminal.shorten)."""
+    from ._io import escape_characters
     from ._terminal import shorten_message
 
     try:
-        click.echo(shorten_message(text), err=True)
+        click.echo(shorten_message(escape_characters(text)), err=True)
     except OSError:  # stderr is gone too: the exit status says it
         pass
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -677,15 +678,12 @@ def _xml_safe(text) -> str:
     lone surrogate and U+FFFE/U+FFFF become ``\\uXXXX``. Tab, newline and carriage return
     are kept.
     """
-    import re
+    from ._io import escape_characters
 
-    def escape(m) -> str:
-        c = ord(m.group())
-        if 0xDC80 <= c <= 0xDCFF:
-            return f"\\x{c - 0xDC00:02x}"
-        return f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}"
+    return escape_characters(str(text), _XML_FORBIDDEN)
 
-    return re.sub("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]", escape, str(text))
+
+_XML_FORBIDDEN = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
 
 
 def junit_xml(reports) -> str:

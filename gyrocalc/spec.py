@@ -1032,6 +1032,10 @@ class _Loader(yaml.SafeLoader):
         return value
 
     def construct_yaml_float(self, node):
+        if ":" in str(node.value):  # YAML 1.1 sexagesimal: 1:30.0 is 90.0
+            raise _YamlLimit(f"write the number itself, got {node.value} (YAML 1.1 reads it as the base-60 "
+                             f"number {super().construct_yaml_float(node)}); quote it if it is text",
+                             node.start_mark)
         value = super().construct_yaml_float(node)
         text = str(node.value).lower()
         written_inf = "inf" in text
@@ -1301,7 +1305,7 @@ def check_dbfs(value, noise_reference, where: SourceMap, path: tuple) -> None:
                         value=v)
 
 
-def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
+def validate_spec(data: dict, where: SourceMap | None = None, *, allow_clipping: bool = False) -> Spec:
     """Validate a spec mapping, raising :class:`SpecError` located in the source.
 
     The section dataclasses below define the keys, defaults and checks; the strict
@@ -1310,6 +1314,10 @@ def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
     import and model build cost more start-up than all the rest of a terminal query);
     anything the fast path doubts goes to the pydantic models, which decide and word the
     error. A property test checks that the two agree on random and mutated specs.
+
+    A full scale below the largest signal (G A_max > FS) is refused (:func:`check_full_scale`:
+    no bits meet a target when the signal's peaks clip), unless ``allow_clipping``: a
+    design under check is judged on it instead (its clipping check fails).
     """
     where = where or SourceMap("<spec>", {(): ("<spec>", None)})
     data = plain_data(data)
@@ -1322,7 +1330,8 @@ def validate_spec(data: dict, where: SourceMap | None = None) -> Spec:
         from ._models import validate_with_pydantic
 
         spec = validate_with_pydantic(data, where)
-    check_full_scale(spec, where)
+    if not allow_clipping:
+        check_full_scale(spec, where)
     return resolve(spec)
 
 
@@ -1331,9 +1340,9 @@ _SIGNAL_KEYS = (("adc", "full_scale"), ("front_end", "gain"), ("amplitude", "max
 
 
 def check_full_scale(spec: Spec, where: SourceMap) -> None:
-    """Refuse a full scale below the largest signal, G A_max > FS: the ADC would clip
-    every sample at the largest amplitude (the model has no answer there: no bits meet
-    any target).
+    """Refuse a full scale below the largest signal, G A_max > FS: the signal's peaks
+    clip at the largest amplitude, and no number of bits meets a target there (solve,
+    sweep and simulate refuse it; ``check`` reports it as a failed clipping check).
 
     The error is located at whichever of adc.full_scale, front_end.gain and
     amplitude.max was set on the command line (``--set``, a flag), else at adc.full_scale.
@@ -1355,7 +1364,7 @@ def check_full_scale(spec: Spec, where: SourceMap) -> None:
     shown = {"adc": volts(fs), "front_end": f"{g:g}", "amplitude": volts(a_max)}
     raise SpecError(f"adc.full_scale ({volts(fs)}) is below the largest signal at the ADC, "
                     f"front_end.gain x amplitude.max = {g:g} x {volts(a_max)} = "
-                    f"{volts(signal)}: the ADC would clip every sample at the largest amplitude; "
+                    f"{volts(signal)}: the signal's peaks would clip at the largest amplitude; "
                     f"raise adc.full_scale or lower the gain or amplitude.max, got {shown[key[0]]}",
                     file=file, line=line, key=".".join(key))
 

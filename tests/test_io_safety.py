@@ -404,3 +404,14 @@ def test_check_reports_for_a_name_that_is_not_utf8(tmp_path):
     assert [s.get("name") for s in ET.fromstring(r.stdout)] == [shown]
     r = gyrocalc("check", raw, env=strict)
     assert r.returncode == 0 and b"Traceback" not in r.stderr and shown.encode() in r.stdout, r.stderr
+
+
+def test_an_error_naming_a_file_with_esc_does_not_drive_the_terminal(tmp_path):
+    """The file name of an error message is shown with its control characters escaped:
+    an ESC in it would otherwise reach a terminal raw (click strips ANSI sequences only
+    when it believes the stream is not a terminal: color=True is a terminal's case)."""
+    bad = tmp_path / "e\x1b[31m.yaml"
+    bad.write_text("target: [\n")
+    r = run("solve", bad, color=True)
+    assert r.exit_code == 2 and "\x1b" not in r.stderr, repr(r.stderr)
+    assert "e\\x1b[31m.yaml" in r.stderr and len(r.stderr.splitlines()) == 1

@@ -56,6 +56,8 @@ def one_line_error(r, *parts):
     ("010", r"sensor.mode_number: write 10, got 010 \(a leading zero made YAML 1.1 read it as the octal number 8\)"),
     ("-07", r"sensor.mode_number: write -7, got -07"),
     ("1:30", r"sensor.mode_number: write the number itself, got 1:30 \(YAML 1.1 reads it as the base-60 number 90\)"),
+    ("1:30.0", r"sensor.mode_number: write the number itself, got 1:30.0 \(YAML 1.1 reads it as the base-60 "
+               r"number 90.0\)"),
 ])
 def test_leading_zero_and_sexagesimal_integers_are_refused_with_a_hint(tmp_path, text, message):
     p = tmp_path / "s.yaml"
@@ -133,10 +135,23 @@ def test_bad_numpy_values_raise_spec_error():
 
 def test_full_scale_below_the_signal_is_refused():
     msg = (r"adc.full_scale: adc.full_scale \(2.5 V\) is below the largest signal at the ADC, front_end.gain x "
-           r"amplitude.max = 2 x 2 V = 4 V: the ADC would clip every sample .*got 2.5 V")
+           r"amplitude.max = 2 x 2 V = 4 V: the signal.s peaks would clip at the largest amplitude.*got 2.5 V")
     with pytest.raises(SpecError, match=msg):
         validate_spec({**SPEC, "front_end": {"gain": 2, "bandwidth": "100 Hz"}})
     validate_spec({**SPEC, "adc": {"full_scale": "2 V"}})    # the signal at full scale: accepted
+
+
+def test_a_clipping_design_fails_its_check_rather_than_being_refused():
+    """check judges a design whose gain makes the signal clip (exit 1, the clipping check
+    fails): refusing it as bad input (exit 2) would turn a design failure into an input
+    error in CI."""
+    design = Path(__file__).parent.parent / "configs" / "design-pass.yaml"
+    r = CliRunner().invoke(main, ["check", str(design), "--set", "design.gain=1.3", "--format", "json"])
+    assert r.exit_code == 1, r.output
+    import json
+
+    checks = {c["name"]: c for c in json.loads(r.stdout)["designs"][0]["checks"]}
+    assert checks["clipping"]["passed"] is False
 
 
 @pytest.mark.parametrize("override,key,value", [("adc.full_scale=1 V", "adc.full_scale", "1 V"),
@@ -244,8 +259,6 @@ def _design(design: dict, spec: dict = SPEC):
 @pytest.mark.parametrize("design,message", [
     ({"gain": 1e300}, r"design.gain: must be between 1e-06 and 1e\+06 V/V .*got 1e\+300"),
     ({"gain": 1e-9}, r"design.gain: must be between 1e-06 and 1e\+06 V/V"),
-    ({"full_scale": "1 V"}, r"design.full_scale: adc.full_scale \(1 V\) is below the largest signal at the ADC, "
-                            r"front_end.gain x amplitude.max = 1 x 2 V = 2 V.*got 1 V"),
     ({"noise_floor": "5 dB"}, r"design.noise_floor: a noise floor in dBFS must be 0 dB or below, got 5 dB"),
     ({"adc_bits": 40}, r"design.adc_bits: must be at most 32 \(no ADC has more bits\), got 40"),
     ({"noise_density": "1e400 V/sqrt(Hz)"}, r"design.noise_density: is beyond the float range"),
