@@ -47,7 +47,10 @@ def document_source(obj, what: str, *, spec_class=None, default: bool = True, ma
     kinds = ["a path (str or os.PathLike)"] + ([f"a {spec_class.__name__}"] if spec_class is not None else []) + \
         ["a mapping"] * mapping + ["None (the packaged default)"] * default
     kinds = ", ".join(kinds[:-1]) + " or " + kinds[-1] if len(kinds) > 1 else kinds[0]
-    shown = repr(obj)
-    if len(shown) > 60:
-        shown = shown[:57] + "..."
-    raise InputTypeError(f"expected {kinds}, got {type(obj).__name__} {shown}", key=what)
+    raise InputTypeError(f"expected {kinds}, got {type(obj).__name__} {shown_value(obj)}", key=what)
+
+
+def shown_value(value) -> str:
+    """``repr(value)`` for an error message, cut to 60 characters."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."

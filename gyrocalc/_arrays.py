@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._api import shown_value
+
 
 def _rowdot(a, b):
     """Sum of products along the last axis.
@@ -24,15 +26,12 @@ def _check_int(name, value, minimum):
     from .errors import InputTypeError, SpecError
 
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise InputTypeError(f"{name} must be an integer, got {_shown(value)}")
+        raise InputTypeError(f"{name} must be an integer, got {shown_value(value)}")
     if value < minimum:
         raise SpecError(f"{name} must be >= {minimum}, got {value}")
     return int(value)
 
 
-def _shown(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _first_bad(name, a, bad) -> str:
@@ -78,7 +77,7 @@ def check_noise_args(u1, u2, s1, s2, r):
         try:
             a = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
-            raise InputTypeError(f"{name} must be a number or an array of numbers, got {_shown(v)}") from None
+            raise InputTypeError(f"{name} must be a number or an array of numbers, got {shown_value(v)}") from None
         arrs.append(a)
     try:
         arrs = np.broadcast_arrays(*arrs)

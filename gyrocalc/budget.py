@@ -38,6 +38,7 @@ import numpy as np
 from .errormodel import noise_eigen_max, worst_case_angle
 
 __all__ = [
+    "ideal_snr_db",
     "channel_totals",
     "quantisation_noise",
     "lsb",
@@ -64,6 +65,12 @@ def lsb(bits, full_scale_v, enob_loss=0.0):
     """Step of an N-bit bipolar ADC spanning -FS..+FS: 2 FS / 2^(N - enob_loss). [V]"""
     bits = np.asarray(bits, dtype=float)
     return 2.0 * np.asarray(full_scale_v, dtype=float) / np.exp2(bits - enob_loss)
+
+
+def ideal_snr_db(bits):
+    """SNR of an ideal quantiser of ``bits`` bits for a full-scale sine, 6.02 N + 1.76,
+    the datasheet rule (exactly 20 log10(2^N sqrt(3/2)), 0.01 dB more at 15 bits). [dB]"""
+    return 6.02 * bits + 1.76
 
 
 def quantisation_noise(bits, full_scale_v, enob_loss=0.0, samples_per_estimate=1):
@@ -285,7 +292,7 @@ def _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_flo
         "adc_bits": bits,
         # NaN where no bits meet the target (the classical count may exist: a clipping read-out)
         "adc_bits_classical": np.where(feasible, bits_classical, np.nan),
-        "ideal_snr_db": np.round(6.02 * bits + 1.76, 2),
+        "ideal_snr_db": np.round(ideal_snr_db(bits), 2),
         "lsb_v": step,
         "quantisation_noise_v": q,
         "sensitivity_v": sens,
@@ -1360,7 +1367,7 @@ def _exact_case(spec, case: Case, ex: _Exact) -> Case:
     step = float(lsb(bits, fs, loss))
     keep_dither = case.adc_bits_with_dither is not None and case.adc_bits_with_dither < bits
     return replace(
-        case, feasible=True, adc_bits=int(bits), ideal_snr_db=round(6.02 * bits + 1.76, 2), lsb_v=step,
+        case, feasible=True, adc_bits=int(bits), ideal_snr_db=round(ideal_snr_db(bits), 2), lsb_v=step,
         quantisation_noise_v=ex.q(bits), sensitivity_v=n_max / g,
         sensitivity_v_per_sqrt_hz=None if bw is None else n_max / g / np.sqrt(bw),
         noise_floor_required_db=float(req_db), margin_db=float(req_db - case.noise_floor_db),

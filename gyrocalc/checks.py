@@ -352,8 +352,7 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
         spec = validate_spec(data, SourceMap(where.file, lines), allow_clipping=True)
     except SpecError as exc:
         # an error in a value the design set names the design's key
-        moved = {"front_end.gain": "gain", "adc.full_scale": "full_scale", "noise_floor": "noise_floor",
-                 "front_end.noise_density": "noise_density"}
+        moved = {key: name for name, key in _SPEC_KEY_OF.items()} | {"noise_floor": "noise_floor"}
         name = moved.get(exc.key or "")
         if name is not None and getattr(design, name) is not None:
             raise SpecError(exc.message, file=exc.file, line=exc.line, key=f"design.{name}", value=exc.value) \

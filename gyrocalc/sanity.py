@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from .budget import ideal_snr_db
 from .errors import SpecError
 from .spec import MAX_ADC_BITS, SourceMap, Spec, check_dbfs
 
@@ -54,13 +55,6 @@ def check_enob_loss(enob_loss: float, adc_bits: int, *, file: str, line: int | N
                         f"all of them), got {enob_loss:g}", file=file, line=line, key=key or None, value=enob_loss)
 
 
-def ideal_snr_db(bits: float) -> float:
-    """SNR of an ideal quantiser of ``bits`` bits for a full-scale sine, 6.02 N + 1.76
-    (the datasheet rule, as the ``ideal_snr_db`` of a solve case; exactly
-    20 log10(2^N sqrt(3/2)), 0.01 dB more at 15 bits). [dB]"""
-    return 6.02 * bits + 1.76
-
-
 def check_adc_snr(spec: Spec, adc_bits: int, *, file: str, line: int | None = None, bits_key: str = "design.adc_bits",
                   where: SourceMap | None = None) -> None:
     """A datasheet SNR (or noise density, over the Nyquist band) better than the ideal
@@ -86,12 +80,9 @@ def check_adc_snr(spec: Spec, adc_bits: int, *, file: str, line: int | None = No
 
 
 def validate_design(spec: Spec, design, data: dict, where: SourceMap) -> None:
-    """Refuse a design no converter has: more than 32 bits, enob_loss >= bits, an SNR
-    better than the bits allow, dBFS against a noise reference other than the full scale."""
-    if design.adc_bits > MAX_ADC_BITS:
-        file, line = where.locate(("design", "adc_bits"))
-        raise SpecError(f"must be at most {MAX_ADC_BITS} (no ADC has more bits), got {design.adc_bits}",
-                        file=file, line=line, key="design.adc_bits", value=design.adc_bits)
+    """Refuse a design no converter has: enob_loss >= bits, an SNR better than the bits
+    allow, dBFS against a noise reference other than the full scale (more than 32 bits
+    is refused by the design block's own field)."""
     file, line = where.locate(("adc", "enob_loss"))
     check_enob_loss(spec.adc.enob_loss, design.adc_bits, file=file, line=line)
     check_adc_snr(spec, design.adc_bits, file=file, where=where)
