@@ -173,6 +173,7 @@ def test_inconsistent_chains_are_refused_by_key(changes, key, text):
     assert e.value.key == key and text in str(e.value)
 
 
+@pytest.mark.slow
 def test_sine_bound_is_classical_when_dithered_and_holds_when_not():
     ph = sine_phases(64, 1 / 32)
     g = noise_gain(ph)

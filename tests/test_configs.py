@@ -16,7 +16,12 @@ def kind(path: Path) -> str:
     return "sweep" if "sweep" in data else "check" if "design" in data else "solve"
 
 
-@pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
+#: the quiet example sweep runs the real quantiser's searches over 196 points: slow tier
+_HEAVY = {"sweep-noise-floor.yaml"}
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.name in _HEAVY else p
+                                  for p in CONFIGS], ids=[p.name for p in CONFIGS])
 def test_config_runs(path, tmp_path):
     first = path.read_text().splitlines()[0]
     assert first.startswith("# yaml-language-server: $schema="), "configs point editors at the schema"

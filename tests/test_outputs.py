@@ -179,6 +179,7 @@ def test_error_csv_one_row_per_method(tmp_path):
     assert rows[0]["trials"] == "" and rows[3]["trials"] == "2000"
 
 
+@pytest.mark.slow
 def test_simulate_csv_one_row_per_amplitude(tmp_path):
     args, _ = COMMANDS["simulate"]
     out = tmp_path / "s.csv"
@@ -227,6 +228,7 @@ def test_sweep_json_yaml_jsonl_agree(tmp_path):
     assert len(as_json) == 4                    # 2 floors x 2 correlations
 
 
+@pytest.mark.slow
 def test_sweep_plot_without_o_prints_the_table_not_csv(tmp_path):
     pytest.importorskip("matplotlib")
     args = ["sweep", SWEEP, "--set", "sweep.noise_floor=[-100 dB, -110 dB]", "--set", "sweep.correlation=[0, 0.3]", "--plot", tmp_path / "p.png"]

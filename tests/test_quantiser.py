@@ -226,6 +226,7 @@ def test_table_is_conservative_and_close():
         assert ratio.max() <= Q.TABLE_RTOL + 1e-4, (c, rho, m)
 
 
+@pytest.mark.slow
 def test_baseline_quiet_floors_simulate_meets_and_agrees():
     """At -105 and -110 dBFS the baseline needs 17 bits (LSB/sqrt(12) says 16); the
     read-out simulated sample by sample at the predicted worst angle meets 0.01 deg with

@@ -333,6 +333,7 @@ def test_output_to_devices(tmp_path):
     one_line_error(run("sweep", SWEEP, "-o", tmp_path / "nope" / "x.csv"), "no such folder")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")
 def test_full_disk_is_one_line_exit_2(tmp_path):
     with open("/dev/full", "w") as full:
@@ -427,7 +428,8 @@ def _start_and_wait_for_part(tmp_path, out):
     raise AssertionError(f"no .part file appeared: {proc.communicate()}")
 
 
-@pytest.mark.parametrize("signame,status", [("SIGTERM", 143), ("SIGHUP", 129), ("SIGINT", 130)])
+@pytest.mark.parametrize("signame,status", [("SIGTERM", 143), pytest.param("SIGHUP", 129, marks=pytest.mark.slow),
+                                            pytest.param("SIGINT", 130, marks=pytest.mark.slow)])
 def test_signal_mid_sweep_cleans_up(tmp_path, signame, status):
     import signal
 
@@ -462,7 +464,7 @@ def test_leftover_part_of_a_killed_run_is_removed_and_reported(tmp_path):
     (["check", DESIGN_PASS], 0), (["check", DESIGN_PASS, "--format", "json"], 0),
     (["check", str(CONFIGS / "design-fail.yaml")], 1), (["schema"], 0),
     (["error", "--u1", "1 V", "--u2", "1 V", "--sigma", "1 mV", "--method", "linear"], 0),
-    (["simulate", BASELINE, "--angles", "8", "--trials", "10"], 0),
+    pytest.param(["simulate", BASELINE, "--angles", "8", "--trials", "10"], 0, marks=pytest.mark.slow),
 ])
 def test_closed_pipe_exits_with_the_commands_status(args, status):
     read_end, write_end = os.pipe()
