@@ -786,8 +786,12 @@ def simulate(spec_file, overrides, adc_bits, noise_floor, angles, amplitudes, tr
     from .limits import check_simulation
     from .sanity import check_enob_loss
 
-    check_simulation(points=(1 if spec.amplitude.min == spec.amplitude.max else amplitudes) * angles, trials=trials,
-                     samples_per_estimate=spec.adc.samples_per_estimate, where=where)
+    # the simulated grid: each amplitude at the uniform angles plus the worst angles searched
+    # at A_min and A_max (one when the amplitudes are one), all counted against the limits
+    n_amps = 1 if spec.amplitude.min == spec.amplitude.max else amplitudes
+    check_simulation(points=n_amps * (angles + min(n_amps, 2)), trials=trials,
+                     samples_per_estimate=spec.adc.samples_per_estimate, where=where,
+                     knobs="--amplitudes x (--angles + the searched worst angles)")
     if adc_bits is not None:
         check_enob_loss(spec.adc.enob_loss, adc_bits, file="--adc-bits", key="")
     nf = spec.noise_floor[0]

@@ -194,3 +194,26 @@ def test_simulator_refuses_an_estimate_longer_than_its_limit():
     assert np.all(np.isfinite(ok.rms_rad))
     with pytest.raises(SpecError, match=r"at most 1,048,576 \(limit MAX_SIM_SAMPLES_PER_ESTIMATE\), got 1,048,577"):
         simulate_readout(1.0, [0.3], samples_per_estimate=MAX_SIM_SAMPLES_PER_ESTIMATE + 1, **kw)
+
+
+@pytest.mark.parametrize("args, limit", [
+    # 2 amplitudes x 1 angle x 10^8 trials = 2x10^8 samples, but the two searched worst
+    # angles make 2 x 3 points: 6x10^8 samples simulated, beyond MAX_SIM_SAMPLES
+    (["--amplitudes", "2", "--angles", "1", "--trials", "100000000"], "MAX_SIM_SAMPLES"),
+    # 1000 x 1000 = MAX_SIM_POINTS, but 1000 x (1000 + 2) points are simulated
+    (["--amplitudes", "1000", "--angles", "1000", "--trials", "2"], "MAX_SIM_POINTS"),
+])
+def test_simulate_limits_count_the_searched_worst_angles(monkeypatch, args, limit):
+    from click.testing import CliRunner
+
+    from gyrocalc import readout
+    from gyrocalc.cli import main
+
+    def no_work(*a, **k):
+        raise AssertionError("the simulation started")
+
+    monkeypatch.setattr(readout, "simulate_readout", no_work)
+    run = CliRunner().invoke(main, ["simulate", str(ROOT / "configs" / "hrg-baseline.yaml"), "--adc-bits", "16",
+                                    *args])
+    assert run.exit_code == 2, run.output
+    assert f"({limit}" in run.output and "searched worst angles" in run.output
