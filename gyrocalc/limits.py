@@ -31,6 +31,8 @@ __all__ = [
     "MAX_SIM_SAMPLES",
     "MAX_MC_TRIALS",
     "MAX_EXACT_FLOORS",
+    "MAX_CLIP_ARC_TERMS",
+    "check_clip_arc",
     "check_exact_floors",
     "check_simulation",
     "check_trials",
@@ -92,6 +94,42 @@ MAX_MC_TRIALS = 500_000_000
 #: 2-core machine this was measured on (20 floors 63 s, 100 floors 121 s there, loaded by
 #: other jobs); 10,000 floors ran for hours. The default method takes MAX_NOISE_FLOORS.
 MAX_EXACT_FLOORS = 100
+
+
+#: terms of the exact model of a clipped channel's arc (quantiser._clipping_arc): distinct
+#: sample values x inputs x codes summed, at about 0.7 us a term on the 2-core machine
+#: this was measured on, loaded by other jobs (2,994 distinct values x 48,000 terms in
+#: 104 s; an idle machine is two to three times faster), so the limit is about 45 s of
+#: work. Sine demodulation at an incoherent f0/f_s has about M/2 distinct sample values
+#: (a noise floor low enough that the samples reach the clipping levels at M = 10^6 took
+#: some 20 minutes before this limit); the crest scheme has two.
+MAX_CLIP_ARC_TERMS = 60_000_000
+
+
+def check_clip_arc(terms: int, values: int, samples: int) -> None:
+    """Refuse the exact clipped-arc model beyond :data:`MAX_CLIP_ARC_TERMS` terms.
+
+    Parameters
+    ----------
+    terms : int
+        Terms the model would sum (distinct sample values x inputs x codes). [-]
+    values : int
+        Distinct sample values c_k of the demodulation scheme. [-]
+    samples : int
+        Samples per estimate M. [-]
+
+    Raises
+    ------
+    SpecError
+        Naming the limit, the samples per estimate and the distinct values.
+    """
+    if terms > MAX_CLIP_ARC_TERMS:
+        raise SpecError(f"the samples reach the clipping levels, and the exact model of the clipped arc sums every "
+                        f"distinct sample value: {values:,} distinct values of {samples:,} samples per estimate "
+                        f"make {terms:.3g} terms, more than the limit of {MAX_CLIP_ARC_TERMS:.3g} "
+                        f"(MAX_CLIP_ARC_TERMS, about a minute); lower the samples per estimate "
+                        "(adc.sample_rate / readout.estimate_rate) or make f0/f_s a ratio of small integers",
+                        key="adc.samples_per_estimate", value=samples)
 
 
 def check_exact_floors(floors: int) -> None:

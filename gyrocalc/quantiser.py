@@ -464,6 +464,25 @@ def estimate_moments(u1, u2, s1, s2, rho, *, cmin=-np.inf, cmax=np.inf, phases=N
     return m1, m2, v1, v2, cv
 
 
+def _estimate_mean_var(u, s, cmin, cmax, phases):
+    """Mean and variance of one channel's envelope estimate, as :func:`estimate_moments`
+    gives ``mean1`` and ``var1`` (the same sums in the same order), without the other
+    channel and the covariance that a single clipped channel does not need. [LSB, LSB^2]"""
+    c, w = np.asarray(phases[0], float), np.asarray(phases[1], float)
+    u, s, cmin, cmax = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u, s, cmin, cmax)))
+    vals, inv = np.unique(c, return_inverse=True)
+    inv = np.ravel(inv)
+    sws = np.bincount(inv, weights=w, minlength=vals.size)
+    sw2s = np.bincount(inv, weights=w * w, minlength=vals.size)
+    m1 = np.zeros(u.shape)
+    v1 = np.zeros(u.shape)
+    for ck, sw, sw2 in zip(vals, sws, sw2s):
+        a1, b1 = sample_moments(u * ck, s, cmin, cmax)
+        m1 += sw * a1
+        v1 += sw2 * b1
+    return m1, v1
+
+
 @dataclass(frozen=True)
 class QuantisedError:
     """Angle error of the read-out through the real quantiser, at given angles.
@@ -883,6 +902,18 @@ def _clipping_arc(s1, s2, m, u_max, cmin, cmax, phases=None):
     t = np.linspace(0.0, 1.0, 600)
     ph = crest_phases(int(m)) if phases is None else phases
     w1 = float(np.abs(ph[1]).sum())
+    # the exact model's cost, refused up front beyond MAX_CLIP_ARC_TERMS (it grows with the
+    # scheme's distinct sample values, about M/2 for sine demodulation at an incoherent ratio)
+    terms = 0
+    for ch_s in (s1, s2):
+        small = (ch_s < CLASSICAL_SIGMA_LSB) & (ch_s > 0)
+        if np.any(small):
+            terms += int(np.count_nonzero(small)) * t.size * (2 * _window(ch_s[small]) + 2)
+    if terms:
+        from .limits import check_clip_arc
+
+        values = int(np.unique(np.asarray(ph[0], float)).size)
+        check_clip_arc(terms * values, values, int(np.size(ph[0])))
     for ch_s in (s1, s2):
         reach = _WINDOW_SIGMAS * ch_s + 1.0
         u_lo = np.minimum(cmax + 0.5 - reach, u_max)
@@ -890,8 +921,7 @@ def _clipping_arc(s1, s2, m, u_max, cmin, cmax, phases=None):
         small = ch_s < CLASSICAL_SIGMA_LSB
         if np.any(small):
             u = u_lo[small, None] + (u_max - u_lo)[small, None] * t
-            mu, _, var, _, _ = estimate_moments(u, u, ch_s[small, None], ch_s[small, None], 0.0,
-                                                cmin=cmin[small, None], cmax=cmax[small, None], phases=ph)
+            mu, var = _estimate_mean_var(u, ch_s[small, None], cmin[small, None], cmax[small, None], ph)
             r[small] = np.sqrt(np.max((mu - u) ** 2 + var, axis=-1))
         with np.errstate(invalid="ignore", divide="ignore"):
             sin_delta = np.sqrt(np.maximum(1.0 - (np.maximum(u_lo, 0.0) / u_max) ** 2, 0.0))

@@ -217,3 +217,81 @@ def test_simulate_limits_count_the_searched_worst_angles(monkeypatch, args, limi
                                     *args])
     assert run.exit_code == 2, run.output
     assert f"({limit}" in run.output and "searched worst angles" in run.output
+
+
+#: a realistic read-out, sine demodulation at 10 MHz of a 6 kHz carrier, 10 estimates a
+#: second: M = 10^6 samples per estimate of some 32,000 distinct values, at a noise floor
+#: low enough that the samples reach the clipping levels
+_LARGE_M = textwrap.dedent("""\
+    target: {angle_error: 0.01 deg, level: 1 sigma, angle: electrical}
+    sensor: {frequency: 6 kHz}
+    amplitude: {min: 200 mV, max: 2 V}
+    noise_floor: -130 dB
+    noise_reference: full_scale
+    correlation: 0.2
+    adc: {full_scale: 2.5 V, sample_rate: 10 MHz}
+    readout: {estimate_rate: 10 Hz, demodulation: sine}
+    """)
+
+
+def test_clipped_arc_of_one_channel_equals_the_estimate_moments():
+    from gyrocalc.chain import sine_phases
+
+    ph = sine_phases(500, 6e3 / 1e7, 0.3)
+    u = np.linspace(20.0, 25.6, 7)[None, :] * np.ones((2, 1))
+    s = np.array([[0.6], [1.1]]) * np.ones((1, 7))
+    cmin, cmax = Q.quantiser_levels(6.0)
+    mean, var = Q._estimate_mean_var(u, s, cmin, cmax, ph)
+    m1, _, v1, _, _ = Q.estimate_moments(u, u, s, s, 0.0, cmin=cmin, cmax=cmax, phases=ph)
+    np.testing.assert_allclose(mean, m1, rtol=1e-14)
+    np.testing.assert_allclose(var, v1, rtol=1e-14)
+
+
+def test_large_m_sine_solve_is_refused_before_the_clipped_arc(monkeypatch):
+    import yaml
+
+    from gyrocalc import budget
+    from gyrocalc.errors import SpecError
+    from gyrocalc.spec import validate_spec
+
+    calls = []
+    real = Q.sample_moments
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 200:           # the arc's loop: one call per distinct sample value
+            raise AssertionError("the clipped arc's per-value loop ran")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(Q, "sample_moments", counted)
+    spec = validate_spec(yaml.safe_load(_LARGE_M))
+    with pytest.raises(SpecError, match=r"adc.samples_per_estimate: .*32,217 distinct values of 1,000,000 samples "
+                                        r"per estimate .*\(MAX_CLIP_ARC_TERMS"):
+        budget.solve(spec)
+
+
+def test_large_m_sine_solve_is_one_line_exit_2(tmp_path):
+    spec = tmp_path / "large-m.yaml"
+    spec.write_text(_LARGE_M)
+    out = tmp_path / "out.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    run = subprocess.run([sys.executable, "-m", "gyrocalc", "solve", str(spec), "-o", str(out)],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.count("\n") == 1 and "limit of 6e+07 (MAX_CLIP_ARC_TERMS" in run.stderr
+    assert list(tmp_path.iterdir()) == [spec]
+
+
+def test_clipped_arc_limit_leaves_a_coherent_scheme_alone():
+    from gyrocalc.chain import sine_phases
+    from gyrocalc.errors import SpecError
+
+    # the rows of the large-M solve at its arc: 6 bits, samples up to 25.6 LSB, s < 1.5 LSB
+    s = np.array([0.6, 1.1])
+    cmin, cmax = Q.quantiser_levels(np.full(2, 6.0))
+    u_max = np.full(2, 25.6)
+    # f0/f_s = 1/16: 9,600 samples per estimate of a handful of distinct values
+    arc = Q._clipping_arc(s, s, 1, u_max, cmin, cmax, phases=sine_phases(9600, 1.0 / 16.0, 0.0))
+    assert np.all(np.isfinite(arc)) and np.all(arc > 0)
+    with pytest.raises(SpecError, match=r"of 1,000,000 samples per estimate .*MAX_CLIP_ARC_TERMS"):
+        Q._clipping_arc(s, s, 1, u_max, cmin, cmax, phases=sine_phases(1_000_000, 6e3 / 1e7, 0.0))
