@@ -859,28 +859,43 @@ def phases_bound_nodes(phases):
     w1 : float
         ``sum_k |w_k|``. [-]
     """
+    # (the same arithmetic as the plain expressions, in place and with the temporaries
+    # freed early: a few arrays of M at a time, not ten, 1.4 GB at M = 2^24)
     w = np.abs(np.asarray(phases[1], dtype=float))
     w = w[w > 0]
     w1 = float(w.sum())
     x = w / w1
     xmax = float(x.max())
     # exact node at every distinct x when there are few (the crest scheme has one)
-    distinct = np.unique(x)
-    if distinct.size <= _CHORD_NODES + 1:
-        nodes = distinct
+    xs = np.sort(x)
+    if np.count_nonzero(xs[1:] != xs[:-1]) + 1 <= _CHORD_NODES + 1:
+        nodes = np.unique(xs)
         a = np.array([w1 * w[x == v].sum() for v in nodes])
         return 1.0 / nodes, a, float(np.dot(w, w)), w1
+    del xs
     nodes = np.concatenate([[0.0], xmax / _CHORD_FACTOR ** np.arange(_CHORD_NODES, -1, -1)])
-    j = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, nodes.size - 2)
-    lo, hi = nodes[j], nodes[j + 1]
-    t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+    j = np.searchsorted(nodes, x, side="right")
+    j -= 1
+    np.clip(j, 0, nodes.size - 2, out=j)
+    t = np.take(nodes, j)                      # t = clip((x - lo) / (hi - lo), 0, 1)
+    np.subtract(x, t, out=t)
+    del x
+    t /= (nodes[1:] - nodes[:-1])[j]           # hi - lo, the same differences
+    np.clip(t, 0.0, 1.0, out=t)
+    gain = float(np.dot(w, w))
+    w *= w1                                    # w1 w
     a = np.zeros(nodes.size)
-    np.add.at(a, j, w1 * w * (1.0 - t))
-    np.add.at(a, j + 1, w1 * w * t)
+    part = 1.0 - t
+    part *= w
+    np.add.at(a, j, part)                      # w1 w (1 - t)
+    np.multiply(w, t, out=part)
+    del t, w
+    j += 1
+    np.add.at(a, j, part)                      # w1 w t
     with np.errstate(divide="ignore"):
         m_nodes = np.where(nodes > 0, 1.0 / np.where(nodes > 0, nodes, 1.0), np.inf)
     keep = a > 0
-    return m_nodes[keep], a[keep], float(np.dot(w, w)), w1
+    return m_nodes[keep], a[keep], gain, w1
 
 
 def _clipping_arc(s1, s2, m, u_max, cmin, cmax, phases=None):
