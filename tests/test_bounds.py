@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -295,3 +296,25 @@ def test_clipped_arc_limit_leaves_a_coherent_scheme_alone():
     assert np.all(np.isfinite(arc)) and np.all(arc > 0)
     with pytest.raises(SpecError, match=r"of 1,000,000 samples per estimate .*MAX_CLIP_ARC_TERMS"):
         Q._clipping_arc(s, s, 1, u_max, cmin, cmax, phases=sine_phases(1_000_000, 6e3 / 1e7, 0.0))
+
+
+def test_sine_scheme_reduction_holds_few_arrays_of_m():
+    import tracemalloc
+
+    from gyrocalc.chain import sine_phases
+
+    m = 2**21                                          # 16 MB an array
+    tracemalloc.start()
+    try:
+        ph = sine_phases(m, 6e3 / 1e7, 0.3)
+        made = tracemalloc.get_traced_memory()[1]
+        tracemalloc.reset_peak()
+        base = tracemalloc.get_traced_memory()[0]
+        nodes = Q.phases_bound_nodes(ph)
+        peak = tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+    assert made <= 2.5 * 8 * m                         # c and w (was five arrays of M)
+    assert peak <= 4.5 * 8 * m                         # w, x, the node indices, t (was ten)
+    # the chord bound's weights sum to W1^2 (sum_j a_j = W1 sum_k |w_k|)
+    assert math.isclose(nodes[1].sum(), nodes[3] ** 2, rel_tol=1e-12)
