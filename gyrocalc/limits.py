@@ -9,7 +9,8 @@ refused here. Worst-case run times of accepted inputs, measured on a 2-core mach
 shared with other jobs: ``solve --method exact`` on :data:`MAX_EXACT_FLOORS` floors about
 two minutes; ``simulate`` at :data:`MAX_SIM_SAMPLES` and ``error`` at
 :data:`MAX_MC_TRIALS` about half a minute each; the largest sweep (``sweep.MAX_POINTS``)
-streams for 10 to 15 minutes with its memory bounded by its chunk. docs/limits.md has
+streams for 10 to 15 minutes with its memory bounded by its chunk; the exact model of a
+clipped arc is refused beyond :data:`MAX_CLIP_ARC_TERMS` (about a minute). docs/limits.md has
 the figures.
 
 This module is pure: constants and checks that raise :class:`~gyrocalc.errors.SpecError`.
