@@ -162,9 +162,9 @@ def _brute_w(s1, s2, rho, m, g=1500):
 
 
 @pytest.mark.parametrize("s1,c,rho,m", [
-    (0.003, 1.0, 0.2, 1), (0.03, 1.0, 0.2, 16), (0.1, 1.0, 0.0, 1),
+    (0.003, 1.0, 0.2, 1), pytest.param(0.03, 1.0, 0.2, 16, marks=pytest.mark.slow), (0.1, 1.0, 0.0, 1),
     pytest.param(0.15, 1.5, -0.6, 4, marks=pytest.mark.slow), pytest.param(0.3, 0.7, 0.9, 1, marks=pytest.mark.slow),
-    (0.45, 1.0, 0.2, 64), pytest.param(0.8, 1.0, 0.5, 1, marks=pytest.mark.slow),
+    pytest.param(0.45, 1.0, 0.2, 64, marks=pytest.mark.slow), pytest.param(0.8, 1.0, 0.5, 1, marks=pytest.mark.slow),
 ])
 def test_torus_search_is_not_beaten_by_a_brute_grid(s1, c, rho, m):
     w = float(Q.torus_worst(s1, c * s1, rho, m).w[0])

@@ -276,6 +276,7 @@ def _check_against_exact(res, ex, bias, trials):
     return zm.max(), zr.max()
 
 
+@pytest.mark.slow
 def test_quiet_regime_matches_exact_model_for_any_phases():
     bits = 8
     lsb = _lsb(bits)                                   # 19.5 mV: 15 and 87 LSB amplitudes

@@ -195,8 +195,9 @@ def gyrocalc_sh(command: str, env=None, timeout=300):
 
 @pytest.mark.parametrize("env, encoding", [
     ({"PYTHONIOENCODING": "ascii"}, "ascii"),
-    ({"LC_ALL": "C", "LANG": "C", "PYTHONUTF8": "0", "PYTHONIOENCODING": ""}, None),
-    ({"PYTHONIOENCODING": "cp1252"}, "cp1252"),
+    pytest.param({"LC_ALL": "C", "LANG": "C", "PYTHONUTF8": "0", "PYTHONIOENCODING": ""}, None,
+                 marks=pytest.mark.slow),
+    pytest.param({"PYTHONIOENCODING": "cp1252"}, "cp1252", marks=pytest.mark.slow),
 ])
 def test_processes_on_non_utf8_terminals(env, encoding):
     if encoding is None:  # what Python makes of the C locale here (it may coerce it to UTF-8)
