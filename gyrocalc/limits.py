@@ -10,8 +10,10 @@ shared with other jobs: ``solve --method exact`` on :data:`MAX_EXACT_FLOORS` flo
 two minutes; ``simulate`` at :data:`MAX_SIM_SAMPLES` and ``error`` at
 :data:`MAX_MC_TRIALS` about half a minute each; the largest sweep (``sweep.MAX_POINTS``)
 streams for 10 to 15 minutes with its memory bounded by its chunk; the exact model of a
-clipped arc is refused beyond :data:`MAX_CLIP_ARC_TERMS` (about a minute). docs/limits.md has
-the figures.
+clipped arc is refused beyond :data:`MAX_CLIP_ARC_TERMS` (about a minute); a sweep's real
+quantiser costs about 1 ms a quiet point (so 10^8 quiet points run for about a day) and
+about 2 s per distinct sine-demodulation scheme, of which one run takes at most
+:data:`MAX_SINE_SCHEMES` (about half an hour). docs/limits.md has the figures.
 
 This module is pure: constants and checks that raise :class:`~gyrocalc.errors.SpecError`.
 """
@@ -33,7 +35,9 @@ __all__ = [
     "MAX_MC_TRIALS",
     "MAX_EXACT_FLOORS",
     "MAX_CLIP_ARC_TERMS",
+    "MAX_SINE_SCHEMES",
     "check_clip_arc",
+    "check_sine_schemes",
     "check_exact_floors",
     "check_simulation",
     "check_trials",
@@ -180,3 +184,30 @@ def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
         raise SpecError(f"{total:.3g} samples per channel ({knobs} x --trials x adc.samples_per_estimate), "
                         f"more than the limit of {MAX_SIM_SAMPLES:.3g} (MAX_SIM_SAMPLES, about half a minute); "
                         "lower one of them", file="command line")
+
+
+#: distinct sine-demodulation schemes (samples per estimate, f0/f_s, carrier phase) whose
+#: real-quantiser bound one run computes: each costs about 2 s (its phases and chord
+#: nodes), so a sweep over the read-out's timing stays within about half an hour.
+MAX_SINE_SCHEMES = 1000
+
+
+def check_sine_schemes(schemes: int) -> None:
+    """Refuse more than :data:`MAX_SINE_SCHEMES` distinct sine-demodulation schemes.
+
+    Parameters
+    ----------
+    schemes : int
+        Distinct (M, f0/f_s, carrier phase) of the points to evaluate. [-]
+
+    Raises
+    ------
+    SpecError
+        Naming the limit and the count.
+    """
+    if schemes > MAX_SINE_SCHEMES:
+        raise SpecError(f"the points need {schemes:,} distinct sine-demodulation schemes (samples per estimate, "
+                        f"f0/f_s, carrier phase), each about 2 s of the real quantiser's bound; at most "
+                        f"{MAX_SINE_SCHEMES:,} (MAX_SINE_SCHEMES, about half an hour): sweep fewer values of "
+                        "adc.sample_rate, sensor.frequency, readout.bandwidth or readout.carrier_phase",
+                        value=schemes)

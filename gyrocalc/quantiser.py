@@ -1075,6 +1075,9 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
         rows = np.flatnonzero(sine)
         _, inverse = np.unique(keys, axis=0, return_inverse=True)
         inverse = np.ravel(inverse)
+        from .limits import check_sine_schemes
+
+        check_sine_schemes(int(inverse.max()) + 1)
         for g in range(inverse.max() + 1):
             sel = rows[inverse == g]
             mm, rr, pp = keys[np.flatnonzero(inverse == g)[0]]

@@ -318,3 +318,26 @@ def test_sine_scheme_reduction_holds_few_arrays_of_m():
     assert peak <= 4.5 * 8 * m                         # w, x, the node indices, t (was ten)
     # the chord bound's weights sum to W1^2 (sum_j a_j = W1 sum_k |w_k|)
     assert math.isclose(nodes[1].sum(), nodes[3] ** 2, rel_tol=1e-12)
+
+
+def test_more_sine_schemes_than_the_limit_are_refused_before_their_bounds():
+    """Each distinct sine scheme costs its phases and chord nodes (~2 s): a sweep over the
+    read-out's timing with more than MAX_SINE_SCHEMES of them is refused, naming the limit,
+    before the first one is computed."""
+    import numpy as np
+
+    from gyrocalc import quantiser
+    from gyrocalc.errors import SpecError
+    from gyrocalc.limits import MAX_SINE_SCHEMES
+
+    n = MAX_SINE_SCHEMES + 1
+    ratio = np.linspace(0.01, 0.2, n)  # f0/f_s: one scheme each
+    computed = []
+    real = quantiser._sine_phases_cached
+    quantiser._sine_phases_cached = lambda *a: computed.append(a) or real(*a)
+    try:
+        with pytest.raises(SpecError, match=rf"{n:,} distinct sine-demodulation schemes.*MAX_SINE_SCHEMES"):
+            quantiser.worst_case_rms(0.2, 2.0, 1e-6, 0.2, 1.0, 16, 2.5, 0.0, 64, 0.0, ratio, 0.0)
+    finally:
+        quantiser._sine_phases_cached = real
+    assert computed == []
