@@ -194,7 +194,7 @@ def escape_characters(text: str, pattern: re.Pattern = _UNSHOWABLE) -> str:
 
     A lone surrogate that stands for an undecodable byte (Python's surrogateescape: a
     file name ``b'design-\\xff.yaml'`` is ``'design-\\udcff.yaml'``) becomes that byte's
-    escape ``\\xff``, any other character above U+00FF ``\\uXXXX``, the rest ``\\xNN``.
+    escape ``\\xff``, any other character above U+00FF ``\\uHHHH``, the rest ``\\xNN``.
     The default pattern matches what a terminal must not receive raw (C0 and C1
     controls, DEL: ``\\x1b`` would drive it) and what UTF-8 cannot encode (lone surrogates).
     """

@@ -25,7 +25,7 @@ __all__ = ["ASCII", "ClosedStream", "TextFilter", "MIN_COLUMNS", "MAX_COLUMNS", 
 
 #: stand-ins for the characters gyrocalc prints (units, tables, notes, help) and a few
 #: common look-alikes in user text; Greek letters not listed are spelt by name, box
-#: drawings become ``-``, ``|`` and ``+``, anything else a ``\xNN`` or ``\uXXXX`` escape
+#: drawings become ``-``, ``|`` and ``+``, anything else a ``\xNN`` or ``\uHHHH`` escape
 ASCII = {
     "\u00b5": "u",  # MICRO SIGN
     "\u03bc": "u",  # GREEK SMALL LETTER MU (written for micro)

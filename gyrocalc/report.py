@@ -675,7 +675,7 @@ def _xml_safe(text) -> str:
     Control characters (``\\x01``, ``\\x1b``) become ``\\x01``, ``\\x1b``; a lone
     surrogate that stands for an undecodable byte of a file name (Python's
     surrogateescape, ``b'\\xff'`` -> ``'\\udcff'``) becomes that byte's ``\\xff``; any other
-    lone surrogate and U+FFFE/U+FFFF become ``\\uXXXX``. Tab, newline and carriage return
+    lone surrogate and U+FFFE/U+FFFF become ``\\uHHHH``. Tab, newline and carriage return
     are kept.
     """
     from ._io import escape_characters
