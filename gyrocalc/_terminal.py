@@ -152,6 +152,10 @@ class TextFilter:
         return self._stream
 
     def write(self, text: str) -> int:
+        if isinstance(text, (bytes, bytearray)):
+            # click >= 8.5 echoes bytes (its completion script) to a stream without a
+            # buffer as bytes: they are UTF-8 text, written as text is
+            text = bytes(text).decode("utf-8", errors="replace")
         if not isinstance(text, str):
             raise TypeError(f"write() argument must be str, not {type(text).__name__}")
         if not text.isascii():
