@@ -91,10 +91,12 @@ def test_text_filter_hides_the_buffer_and_passes_the_rest():
     f = TextFilter(raw)
     assert f.write("≤ 3 µV") == len("<= 3 uV")
     assert f.encoding == "ascii" and not hasattr(f, "buffer")  # click must not re-wrap it as UTF-8
+    # bytes, as click >= 8.5 echoes its completion script, are UTF-8 text
+    assert f.write("µ".encode() + b" V") == len("u V")
     with pytest.raises(TypeError, match="must be str"):
-        f.write(b"x")
+        f.write(3)
     f.flush()
-    assert raw.buffer.getvalue() == b"<= 3 uV"
+    assert raw.buffer.getvalue() == b"<= 3 uVu V"
 
 
 def test_closed_stream():
