@@ -17,3 +17,41 @@ import os  # noqa: E402
 
 for _var in ("COLUMNS", "LINES"):
     os.environ.pop(_var, None)
+
+
+# ---------------------------------------------------------------------------------------
+# the slow tier (`python -m pytest -m slow`) also takes these parametrized cases: each
+# repeats a case that stays in the default tier at more cost (another output format of
+# the same command, another noise shape of the same integral, another terminal width)
+
+_SLOW_CASES = (
+    # the exact moments against mpmath: the isotropic and correlated shapes stay
+    "test_projected.py::test_against_mpmath_grid[", "[shape2-", "[shape3-",
+    # the query flags on the datasheet read-out: one stays (--carrier)
+    "test_inputs.py::test_flags_are_the_keys_they_name[", "hrg-datasheet.yaml-flags3-", "hrg-datasheet.yaml-flags4-",
+    "hrg-datasheet.yaml-flags6-", "hrg-datasheet.yaml-flags7-",
+    # a closed pipe: solve's json, csv and yaml, sweep's jsonl and check's json repeat solve,
+    # sweep and check as tables
+    "test_reliability.py::test_closed_pipe_exits_with_the_commands_status[", "[args1-", "[args2-", "[args3-",
+    "[args5-", "[args7-",
+    # terminal widths: 61, 80 and 132 stay
+    "test_formatting.py::test_every_width_fits[", "[64]", "[72]", "[100]",
+)
+
+
+def _slow_case(nodeid: str) -> bool:
+    groups, group = [], None
+    for p in _SLOW_CASES:
+        if "::" in p:
+            group = (p, [])
+            groups.append(group)
+        else:
+            group[1].append(p)
+    return any(test in nodeid and any(c in nodeid for c in cases) for test, cases in groups)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if _slow_case(item.nodeid):
+            item.add_marker(pytest.mark.slow)
