@@ -36,6 +36,16 @@ _SLOW_CASES = (
     "[args5-", "[args7-",
     # terminal widths: 61, 80 and 132 stay
     "test_formatting.py::test_every_width_fits[", "[64]", "[72]", "[100]",
+    # the output model's cases of simulate (a whole simulation each) repeat those of the
+    # other commands; simulate's formats keep their own tests
+    "test_outputs.py::test_o_json_without_format_writes_json[", "[simulate]",
+    "test_outputs.py::test_format_is_case_insensitive[", "[simulate]",
+    "test_io_safety.py::test_dash_output_is_standard_output[", "[simulate]",
+    # the dense scans against the bound: one crest and one sine-free M = 16 case stay
+    "test_quantiser.py::test_dense_angle_scan_never_beats_the_bound_and_comes_close[", "[16--110-1-", "[16--120-1-",
+    # mpmath: the isotropic shape stays on the grid, and six of the eleven special cases
+    "test_projected.py::test_against_mpmath_grid[", "[shape1-",
+    "test_projected.py::test_against_mpmath_special[", "[case6]", "[case7]", "[case8]", "[case9]", "[case10]",
 )
 
 

@@ -117,10 +117,9 @@ def test_the_readme_marks_its_outputs():
     assert len(COMMANDS) >= 15
 
 
-#: README commands that take more than a few seconds (simulations of hundreds of
-#: trials, the quiet example sweep, and pipelines: a new process rebuilds the real
-#: quantiser's table): slow tier
-_HEAVY = re.compile(r"--trials [1-9]\d{2,}|\||sweep configs/sweep-noise-floor")
+#: README commands that take more than a few seconds (simulations, the quiet example
+#: sweep, and pipelines: a new process rebuilds the real quantiser's table): slow tier
+_HEAVY = re.compile(r"--trials [1-9]\d{2,}|\||sweep configs/sweep-noise-floor|^gyrocalc simulate ")
 
 
 def _tiered(items, command_of):
