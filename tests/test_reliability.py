@@ -404,10 +404,12 @@ def test_plot_failure_writes_no_rows(tmp_path, monkeypatch):
 
 
 def _big_sweep(tmp_path):
+    """10^8 points of the quick sweep's floors (no search of the real quantiser): its first
+    chunk is on disk within a second, and the rest runs for minutes."""
     p = tmp_path / "big.yaml"
-    p.write_text(Path(SWEEP).read_text().replace(
-        "noise_floor: {from: -92 dB, to: -116 dB, step: 0.5 dB}",
-        "noise_floor: {from: -92 dB, to: -116 dB, num: 1000000}").replace(
+    p.write_text(Path(QUICK_SWEEP).read_text().replace(
+        "noise_floor: {from: -90 dB, to: -98 dB, step: 1 dB}",
+        "noise_floor: {from: -90 dB, to: -98 dB, num: 1000000}").replace(
         "correlation: [0, 0.3, 0.6, 0.9]", "correlation: {from: 0, to: 0.9, num: 100}"))
     return p
 
