@@ -26,11 +26,9 @@ def _points():
     return s1, s1 * rng.uniform(0.6, 1.4, 5), rng.uniform(-0.6, 0.6, 5), rng.integers(1, 4, 5).astype(float)
 
 
-def test_torus_search_in_chunks_equals_one_batch(monkeypatch):
-    s1, s2, rho, m = _points()
-    whole = Q.torus_worst(s1, s2, rho, m)
-    monkeypatch.setattr(Q, "TORUS_CHUNK_BYTES", 1)          # one point per chunk
-    assert Q.torus_chunk_points(s1, s2, Q._series_terms(0.6)) == 1
+@pytest.fixture
+def batch_sizes(monkeypatch):
+    """The sizes of the batches the torus search is called with, in order."""
     sizes = []
     batch = Q._torus_worst_batch
 
@@ -39,8 +37,17 @@ def test_torus_search_in_chunks_equals_one_batch(monkeypatch):
         return batch(a, *args)
 
     monkeypatch.setattr(Q, "_torus_worst_batch", spy)
+    return sizes
+
+
+def test_torus_search_in_chunks_equals_one_batch(monkeypatch, batch_sizes):
+    s1, s2, rho, m = _points()
+    whole = Q.torus_worst(s1, s2, rho, m)
+    monkeypatch.setattr(Q, "TORUS_CHUNK_BYTES", 1)          # one point per chunk
+    assert Q.torus_chunk_points(s1, s2, Q._series_terms(0.6)) == 1
+    del batch_sizes[:]                                     # the whole batch's call
     chunked = Q.torus_worst(s1, s2, rho, m)
-    assert sizes == [1] * 5
+    assert batch_sizes == [1] * 5
     # each chunk sums the codes the whole batch sums: the same results up to round-off
     for field in ("w", "phi1", "phi2", "bias_w"):
         np.testing.assert_allclose(getattr(chunked, field), getattr(whole, field), rtol=1e-13, atol=1e-15)
@@ -56,21 +63,13 @@ def test_torus_chunk_holds_its_arrays_within_the_budget():
     assert Q.torus_chunk_points(s, s, 0) > 100        # the common case is not slowed down
 
 
-def test_repeated_points_are_searched_once(monkeypatch):
-    sizes = []
-    batch = Q._torus_worst_batch
-
-    def spy(a, *args):
-        sizes.append(a.size)
-        return batch(a, *args)
-
-    monkeypatch.setattr(Q, "_torus_worst_batch", spy)
+def test_repeated_points_are_searched_once(monkeypatch, batch_sizes):
     # a noiseless and a noisy design, each at 1000 points of a sweep: two searches
     s = np.repeat([0.0, 0.3], 1000)
     tw = Q.torus_worst(s, s, 0.0, 1.0)
-    assert sum(sizes) == 2
+    assert sum(batch_sizes) == 2
     np.testing.assert_allclose(tw.w[:1000], np.sqrt(0.5), rtol=1e-12)
-    one = float(batch(np.array([0.3]), np.array([0.3]), np.zeros(1), np.ones(1), 0, False).w[0])
+    one = float(Q.torus_worst(np.array([0.3]), np.array([0.3]), 0.0, 1.0).w[0])
     np.testing.assert_allclose(tw.w[1000:], one, rtol=1e-12)
 
 

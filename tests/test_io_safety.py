@@ -1,6 +1,6 @@
 """Nothing lost: the clean-up removes only the tool's own leftovers, temporary names fit
 NAME_MAX, ``-o -`` is standard output, two outputs (or an output and an input) that are
-one file are refused, and any file name gives well-formed reports (issue 21, item 5)."""
+one file are refused, and any file name gives well-formed reports."""
 
 import json
 import os
@@ -11,12 +11,11 @@ from pathlib import Path
 
 import pytest
 import yaml
-from click.testing import CliRunner
 
 from gyrocalc._io import Outputs, part_stem, resolve_output, stale_parts, write_atomic
-from gyrocalc.cli import main
 from gyrocalc.errors import GyrocalcError
 from gyrocalc.report import LoadError, junit_xml
+from test_outputs import one_line, run  # the in-process CLI and its one-line-error check
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
@@ -29,26 +28,11 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 SMALL_SWEEP = ["--set", "sweep.noise_floor=[-100 dB, -110 dB]", "--set", "sweep.correlation=[0, 0.3]"]
 
 
-def run(*args, **kw):
-    return CliRunner().invoke(main, [str(a) for a in args], **kw)
-
-
 def gyrocalc(*args, env=None):
     """The CLI of this tree in a subprocess; ``args`` may be bytes (non-UTF-8 file names)."""
     argv = [a if isinstance(a, bytes) else str(a) for a in args]
     return subprocess.run([sys.executable, "-m", "gyrocalc", *argv], env={**ENV, **(env or {})},
                           capture_output=True, timeout=120)
-
-
-def one_line(r, *parts):
-    """Exit 2, one ``error:`` line on stderr containing ``parts``, nothing on stdout."""
-    assert r.exit_code == 2, (r.exit_code, r.output)
-    lines = r.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
-    for p in parts:
-        assert p in lines[0], (p, lines[0])
-    assert r.stdout == ""
-    return lines[0]
 
 
 def dead_pid() -> int:

@@ -272,9 +272,10 @@ def test_worst_index_breaks_round_off_ties_by_the_smallest_angle():
     assert worst_index(np.radians([-45.0, 135.0]), [1.0, 1.0]) == 1
 
 
-def test_scan_worst_angle_is_the_same_under_round_off_perturbations():
+def test_scan_worst_angle_takes_the_smaller_of_two_equally_bad_angles():
     """The README's sine example has two equally bad angles (135 and 315 deg); the scan
-    must return the same one however the last digits of the RMS errors fall."""
+    returns the smaller however the last digits of their RMS errors fall (this CPU's
+    round-off made it 315 deg before the tie-break)."""
     from gyrocalc.chain import sine_phases
     from gyrocalc.quantiser import scan_worst_angle
 
