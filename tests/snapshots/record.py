@@ -80,17 +80,19 @@ def record(folder: Path, heavy: bool = True) -> None:
         print(f"{name}: exit {code}, {hashlib.sha256(text.encode()).hexdigest()[:12]}", flush=True)
 
 
-def compare(a: Path, b: Path) -> int:
+def compare(new: Path, old: Path) -> int:
+    """Compare each file of the recording *new* with the same file of *old*, byte for byte."""
     bad = 0
-    for f in sorted(b.glob("*.txt")):
-        g = a / f.name
+    files = sorted(new.glob("*.txt"))
+    for f in files:
+        g = old / f.name
         if not g.exists():
-            print(f"missing: {f.name}")
+            print(f"not in {old}: {f.name}")
             bad += 1
         elif g.read_bytes() != f.read_bytes():
             print(f"differs: {f.name}")
             bad += 1
-    print(f"{len(list(b.glob('*.txt')))} compared, {bad} differ")
+    print(f"{len(files)} compared, {bad} differ")
     return 1 if bad else 0
 
 
