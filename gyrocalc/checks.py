@@ -53,20 +53,19 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from .errors import SpecError, UnitError
 from .budget import CLIP_SIGMAS
-from ._models import translate_error
 from .spec import (
     MAX_ADC_BITS,
     KeyedValueError,
     SourceMap,
     Spec,
-    _int_at_most,
-    _positive_ratio,
     apply_overrides,
     key_check,
     load_document,
     plain_data,
     validate_spec,
 )
+from .spec.fields import _int_at_most, _positive_ratio
+from .spec.models import translate_error
 from .units import check_level_db, format_angle, format_quantity, parse_quantity
 
 __all__ = ["Design", "CheckResult", "DesignReport", "CHECKS", "CLIP_SIGMAS", "LINEAR_TOLERANCE",

@@ -43,8 +43,9 @@ import numpy as np
 
 from .budget import CASE_KEYS, TABLE_ABOVE_POINTS, spec_budget
 from .errors import SpecError, UnitError
-from .spec import (KeyedValueError, SourceMap, Spec, _did_you_mean, apply_overrides, key_check, load_document,
-                   parse_range, plain_data, range_count, validate_spec)
+from .spec import (KeyedValueError, SourceMap, Spec, apply_overrides, key_check, load_document, parse_range,
+                   plain_data, range_count, validate_spec)
+from .spec.fields import _did_you_mean
 from .units import MAX_LEVEL_DB, format_angle, format_quantity
 
 __all__ = [

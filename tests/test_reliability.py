@@ -111,7 +111,7 @@ def test_alias_budget_and_recursive_alias():
 
 
 def _parse(text, file="t.yaml"):
-    from gyrocalc.spec import _parse_yaml
+    from gyrocalc.spec.document import _parse_yaml
 
     return _parse_yaml(text, file)
 
@@ -650,7 +650,8 @@ def _through_the_api(text: str) -> None:
     from gyrocalc.budget import solve
     from gyrocalc.checks import check_design, design_from_mapping
     from gyrocalc.sanity import solve_warnings, validate_design
-    from gyrocalc.spec import _parse_yaml, apply_overrides, validate_spec
+    from gyrocalc.spec import apply_overrides, validate_spec
+    from gyrocalc.spec.document import _parse_yaml
     from gyrocalc.sweep import build_sweep
 
     data, where = _parse_yaml(text, "fuzz.yaml")

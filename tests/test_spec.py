@@ -154,8 +154,9 @@ FAST_BASE = yaml.safe_load(GOOD + "adc:\n  full_scale: 2.5 V\nfront_end:\n  band
                        ("target", "level"), ("target", "angle"), ("noise_reference",), ("channel_noise_ratio",),
                        ("adc", "enob_loss"), ("adc", "samples_per_estimate"), ("front_end", "gain")]))
 def test_fast_path_agrees_with_the_pydantic_models(muts):
-    from gyrocalc._models import validate_with_pydantic
-    from gyrocalc.spec import SourceMap, Spec, _build_fast, _NotFast
+    from gyrocalc.spec.models import validate_with_pydantic
+    from gyrocalc.spec import SourceMap, Spec
+    from gyrocalc.spec.validate import _build_fast, _NotFast
 
     data = apply(FAST_BASE, muts)
     try:

@@ -1,4 +1,4 @@
-"""The pydantic v2 models of the spec, built from the dataclasses of :mod:`gyrocalc.spec`.
+"""The pydantic v2 models of the spec, built from the dataclasses of :mod:`gyrocalc.spec.sections`.
 
 Each section dataclass (Target, Sensor, Amplitude, Adc, FrontEnd, Spec) becomes a strict
 pydantic model (unknown keys forbidden, frozen) whose fields carry the same checks (as
@@ -27,17 +27,11 @@ from pydantic import (
     model_validator,
 )
 
-from .errors import SpecError
-from .spec import (
-    KeyedValueError,
-    SourceMap,
-    Spec,
-    _did_you_mean,
-    _positive,
-    _positive_int,
-    _positive_number,
-)
-from .units import Level
+from ..errors import SpecError
+from ..units import Level
+from .document import SourceMap
+from .fields import KeyedValueError, _did_you_mean, _positive, _positive_int, _positive_number
+from .sections import Spec
 
 __all__ = ["SpecModel", "validate_with_pydantic", "translate_error", "PositiveVoltage", "PositiveNumber", "PositiveInt"]
 
