@@ -7,18 +7,23 @@ status to a folder, one file per command::
     python tests/snapshots/record.py /tmp/before          # record
     python tests/snapshots/record.py /tmp/after --compare /tmp/before   # byte for byte
 
-``tests/test_snapshots.py`` compares the recorded table outputs shipped in
-``tests/snapshots/table/`` on every run (and the JSON ones within round-off).
+``tests/test_snapshots.py`` compares the light commands' recordings shipped in
+``tests/snapshots/light/`` on every run: tables byte for byte (they are rounded for
+display, and chosen free of last-digit ties), JSON and CSV number by number within
+round-off. ``python tests/snapshots/record.py tests/snapshots/light --light`` records
+them anew (review the diff).
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-CONFIGS = ROOT / "configs"
+#: files are named relative to the repository (the commands run there), as a user would
+CONFIGS = Path("configs")
 
 #: (name, arguments); the sweep of the quiet example is the slow tier's
 _SOLVE = ["hrg-baseline", "hrg-datasheet", "hrg-error-budget", "hrg-rotation"]
@@ -46,9 +51,9 @@ def commands() -> list[tuple[str, list[str], bool]]:
                                               "--format", "json"], False))
     out.append(("sweep-noise-floor.csv", ["sweep", str(CONFIGS / "sweep-noise-floor.yaml"),
                                           "--format", "csv"], True))
-    out.append(("sweep-quick.csv", ["sweep", str(ROOT / "tests" / "data" / "sweep-quick.yaml"),
+    out.append(("sweep-quick.csv", ["sweep", "tests/data/sweep-quick.yaml",
                                     "--format", "csv"], False))
-    out.append(("sweep-quick.json", ["sweep", str(ROOT / "tests" / "data" / "sweep-quick.yaml"),
+    out.append(("sweep-quick.json", ["sweep", "tests/data/sweep-quick.yaml",
                                      "--format", "json"], False))
     out.append(("error-all", ["error", "--amplitude", "1 V", "--angle", "30 deg", "--sigma", "5 mV",
                               "-r", "0.3", "--trials", "20000"], False))
@@ -68,16 +73,27 @@ def run(argv: list[str]) -> tuple[int, str, str]:
     return r.exit_code, r.stdout, r.stderr
 
 
+def recorded(argv: list[str]) -> str:
+    """The text recorded for one command: the command, its exit status, stderr, stdout
+    (run in the repository, so that the files it names are named as a user would)."""
+    here = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        code, out, err = run(argv)
+    finally:
+        os.chdir(here)
+    return f"$ gyrocalc {' '.join(argv)}\n# exit {code}\n# stderr:\n{err}# stdout:\n{out}"
+
+
 def record(folder: Path, heavy: bool = True) -> None:
+    folder = folder.resolve()
     folder.mkdir(parents=True, exist_ok=True)
     for name, argv, is_heavy in commands():
         if is_heavy and not heavy:
             continue
-        code, out, err = run(argv)
-        text = f"$ gyrocalc {' '.join(a.replace(str(ROOT) + '/', '') for a in argv)}\n" \
-               f"# exit {code}\n# stderr:\n{err}# stdout:\n{out}"
+        text = recorded(argv)
         (folder / f"{name}.txt").write_text(text)
-        print(f"{name}: exit {code}, {hashlib.sha256(text.encode()).hexdigest()[:12]}", flush=True)
+        print(f"{name}: {text.splitlines()[1]}, {hashlib.sha256(text.encode()).hexdigest()[:12]}", flush=True)
 
 
 def compare(new: Path, old: Path) -> int:
