@@ -177,10 +177,37 @@ class MCResult:
     converged: np.ndarray
 
 
+@dataclass(frozen=True)
+class _Points:
+    """The flattened points of one Monte Carlo call (1-d, contiguous, equal length).
+
+    Attributes
+    ----------
+    u1, u2 : numpy.ndarray
+        Noise-free envelope amplitudes [V].
+    s1, s2 : numpy.ndarray
+        Noise standard deviations on ``u1`` and ``u2`` [V].
+    r : numpy.ndarray
+        Correlation coefficient of the two noises [1].
+    """
+
+    u1: np.ndarray
+    u2: np.ndarray
+    s1: np.ndarray
+    s2: np.ndarray
+    r: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of points."""
+        return self.u1.size
+
+
 class _Sampler:
     """Draws blocks of wrapped angle errors for a set of points."""
 
-    def __init__(self, rng, u1, u2, s1, s2, r, capacity):
+    def __init__(self, rng, points, capacity):
+        u1, u2, s1, s2, r = points.u1, points.u2, points.s1, points.s2, points.r
         self.rng = rng
         self.u1 = u1
         self.u2 = u2
@@ -395,118 +422,277 @@ def monte_carlo(
     chunk = _check_int("chunk", chunk, 2)
     arrs = check_noise_args(u1, u2, s1, s2, r)
     shape = arrs[0].shape
-    fu1, fu2, fs1, fs2, fr = (np.ascontiguousarray(a).reshape(-1) for a in arrs)
-    npts = fu1.size
+    points = _Points(*(np.ascontiguousarray(a).reshape(-1) for a in arrs))
     rng = np.random.default_rng(seed)
-
-    if trials is not None:
-        trials = _check_int("trials", trials, 2)
-        mode_fixed = True
+    plan = _run_plan(trials=trials, digits=digits, max_trials=max_trials, batch=batch, chunk=chunk)
+    moments = _Moments(points.size)
+    if isinstance(plan, _Adaptive):
+        run = _AdaptiveRun(rng, points, moments, plan)
+        used, conv = run.run()
     else:
-        digits = 2 if digits is None else _check_int("digits", digits, 1)
-        max_trials = _check_int("max_trials", max_trials, 4)
-        h = _check_int("batch", batch, 2)
-        if max_trials < 2 * h:
-            h = max_trials // 2
-        nb_max = max_trials // h
-        mode_fixed = False
+        used = _run_fixed(rng, points, moments, plan, chunk)
+        conv = np.ones(points.size, dtype=bool)
+    return _result(shape, moments, used, conv)
 
-    acc_n = np.zeros(npts)
-    acc = [np.zeros(npts) for _ in range(4)]  # mean, M2, M3, M4
-    conv = np.ones(npts, dtype=bool) if mode_fixed else np.zeros(npts, dtype=bool)
 
-    def absorb(rows, mom):
-        n_old = acc_n[rows]
+# ---------------------------------------------------------------------------
+# steps of monte_carlo: the plan, the accumulators, the fixed and adaptive runs
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Adaptive:
+    """Settings of the adaptive JCGM 101 (7.9) run.
+
+    Attributes
+    ----------
+    digits : int
+        Significant digits of the standard deviation to stabilise [1].
+    h : int
+        Batch size [trials per batch per point].
+    nb_max : int
+        Cap on the batches per point (``max_trials // h``) [1].
+    chunk : int
+        Maximum number of float64 elements per working array [1].
+    """
+
+    digits: int
+    h: int
+    nb_max: int
+    chunk: int
+
+
+def _run_plan(*, trials, digits, max_trials, batch, chunk):
+    """Check the run arguments of :func:`monte_carlo`: a fixed trial count or adaptive settings.
+
+    Parameters
+    ----------
+    trials : int or None
+        Fixed number of trials per point (``>= 2``), or ``None`` for adaptive.
+    digits, max_trials, batch : int or None
+        Adaptive settings (see :func:`monte_carlo`); ``digits`` defaults to 2.
+    chunk : int
+        Checked chunk size [float64 elements].
+
+    Returns
+    -------
+    int or _Adaptive
+        The checked trial count of a fixed run, or the settings of an adaptive
+        run (the batch shrunk to ``max_trials // 2`` if two batches do not fit).
+    """
+    if trials is not None:
+        return _check_int("trials", trials, 2)
+    digits = 2 if digits is None else _check_int("digits", digits, 1)
+    max_trials = _check_int("max_trials", max_trials, 4)
+    h = _check_int("batch", batch, 2)
+    if max_trials < 2 * h:
+        h = max_trials // 2
+    return _Adaptive(digits=digits, h=h, nb_max=max_trials // h, chunk=chunk)
+
+
+class _Moments:
+    """Central-moment sums ``(n, mean, M2, M3, M4)`` of all trials of each point."""
+
+    def __init__(self, npts):
+        self.n = np.zeros(npts)
+        self.sums = [np.zeros(npts) for _ in range(4)]  # mean, M2, M3, M4
+
+    def absorb(self, rows, mom):
+        """Merge the moment sums ``mom`` of new trials into ``rows`` (:func:`_combine`)."""
+        n_old = self.n[rows]
         new = _combine(
-            (n_old, acc[0][rows], acc[1][rows], acc[2][rows], acc[3][rows]), mom
+            (n_old, self.sums[0][rows], self.sums[1][rows], self.sums[2][rows], self.sums[3][rows]),
+            mom,
         )
-        acc_n[rows] = new[0]
+        self.n[rows] = new[0]
         for i in range(4):
-            acc[i][rows] = new[i + 1]
+            self.sums[i][rows] = new[i + 1]
 
-    if npts and mode_fixed:
-        if trials <= chunk:
-            ntr = trials
-            g = max(1, min(npts, chunk // trials))
-        else:
-            ntr = chunk
-            g = 1
-        sampler = _Sampler(rng, fu1, fu2, fs1, fs2, fr, g * ntr)
-        for p0 in range(0, npts, g):
-            rows = np.arange(p0, min(npts, p0 + g))
-            done = 0
-            while done < trials:
-                m = min(ntr, trials - done)
-                e, work = sampler.errors(rows, m)
-                absorb(rows, _moments_lastaxis(e, work))
-                done += m
-        used = np.full(npts, trials, dtype=np.int64)
-    elif npts:
-        kmax = max(1, chunk // h)
-        sampler = _Sampler(rng, fu1, fu2, fs1, fs2, fr, min(chunk, npts * h * nb_max))
-        nbat = np.zeros(npts, dtype=np.int64)
-        # Welford accumulators of the batch means y_j and batch stds u_j
-        by_mean = np.zeros(npts)
-        by_m2 = np.zeros(npts)
-        bu_mean = np.zeros(npts)
-        bu_m2 = np.zeros(npts)
-        finished = np.zeros(npts, dtype=bool)
-        while not np.all(finished):
-            act = np.flatnonzero(~finished)
-            # batches to draw this round: predicted remaining need, but at
-            # most as many as already done (so that overshoot is bounded by
-            # the work done) and at most what fits in a chunk.
-            nb_a = nbat[act]
-            kp = np.where(nb_a < 2, 2 - nb_a, 1)
-            has2 = nb_a >= 2
-            if np.any(has2):
-                ia = act[has2]
-                nb2 = nbat[ia].astype(float)
-                u = np.sqrt(acc[1][ia] / (acc_n[ia] - 1.0))
-                delta = _tolerance(u, digits)
-                sb = np.maximum(np.sqrt(by_m2[ia] / (nb2 - 1.0)), np.sqrt(bu_m2[ia] / (nb2 - 1.0)))
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    need = np.where(delta > 0, (2.0 * sb / np.where(delta > 0, delta, 1.0)) ** 2, np.inf)
-                need = np.minimum(need, float(nb_max))
-                rem = np.ceil(need).astype(np.int64) - nbat[ia]
-                kp[has2] = np.clip(np.minimum(rem, nbat[ia]), 1, None)
-            kp = np.minimum(kp, nb_max - nb_a)
-            k = int(min(kp.max(), kmax))
-            g = max(1, chunk // (k * h))
-            for p0 in range(0, len(act), g):
-                rows = act[p0:p0 + g]
-                bn, bmean, bm2, bm3, bm4 = sampler.block_moments(rows, k, h, chunk)
-                bstd = np.sqrt(bm2 / (bn - 1.0))
-                for j in range(k):
-                    live = ~finished[rows]
-                    if not np.any(live):
-                        break
-                    lr = rows[live]
-                    absorb(lr, (bn, bmean[live, j], bm2[live, j], bm3[live, j], bm4[live, j]))
-                    nbat[lr] += 1
-                    cnt = nbat[lr].astype(float)
-                    # Welford update of the batch-value statistics
-                    dy = bmean[live, j] - by_mean[lr]
-                    by_mean[lr] += dy / cnt
-                    by_m2[lr] += dy * (bmean[live, j] - by_mean[lr])
-                    du = bstd[live, j] - bu_mean[lr]
-                    bu_mean[lr] += du / cnt
-                    bu_m2[lr] += du * (bstd[live, j] - bu_mean[lr])
-                    chk = cnt >= 2
-                    if np.any(chk):
-                        cr = lr[chk]
-                        c = cnt[chk]
-                        u = np.sqrt(acc[1][cr] / (acc_n[cr] - 1.0))
-                        delta = _tolerance(u, digits)
-                        sy = np.sqrt(by_m2[cr] / (c - 1.0) / c)
-                        su = np.sqrt(bu_m2[cr] / (c - 1.0) / c)
-                        ok = (2.0 * sy <= delta) & (2.0 * su <= delta)
-                        conv[cr] = ok
-                        finished[cr] = ok | (nbat[cr] >= nb_max)
-        used = nbat * h
+    def std(self, rows):
+        """Sample standard deviation ``u`` [rad] of all trials so far at ``rows``."""
+        return np.sqrt(self.sums[1][rows] / (self.n[rows] - 1.0))
 
-    if npts:
-        stats = _final_stats(acc_n, *acc)
+    def stats(self):
+        """Mean, std, rms and their standard errors [rad] (:func:`_final_stats`)."""
+        return _final_stats(self.n, *self.sums)
+
+
+def _run_fixed(rng, points, moments, trials, chunk):
+    """Run exactly ``trials`` trials at every point, into ``moments``.
+
+    Points are drawn in groups that fill one chunk; a point whose trials do
+    not fit in a chunk is drawn in pieces of ``chunk`` trials.
+
+    Returns
+    -------
+    numpy.ndarray
+        The trials used at each point (int64).
+    """
+    npts = points.size
+    if not npts:
+        return np.zeros(0, dtype=np.int64)
+    if trials <= chunk:
+        ntr = trials
+        g = max(1, min(npts, chunk // trials))
+    else:
+        ntr = chunk
+        g = 1
+    sampler = _Sampler(rng, points, g * ntr)
+    for p0 in range(0, npts, g):
+        rows = np.arange(p0, min(npts, p0 + g))
+        done = 0
+        while done < trials:
+            m = min(ntr, trials - done)
+            e, work = sampler.errors(rows, m)
+            moments.absorb(rows, _moments_lastaxis(e, work))
+            done += m
+    return np.full(npts, trials, dtype=np.int64)
+
+
+class _BatchRecord:
+    """Per-point record of the batches of an adaptive run (JCGM 101 7.9.4).
+
+    Welford accumulators of the batch means ``y_j`` and batch standard
+    deviations ``u_j`` [rad], the batch count, and the stop flags.
+    """
+
+    def __init__(self, npts):
+        self.nbat = np.zeros(npts, dtype=np.int64)
+        self.y_mean = np.zeros(npts)
+        self.y_m2 = np.zeros(npts)
+        self.u_mean = np.zeros(npts)
+        self.u_m2 = np.zeros(npts)
+        self.finished = np.zeros(npts, dtype=bool)
+        self.converged = np.zeros(npts, dtype=bool)
+
+    def add(self, rows, y, u):
+        """Count one more batch at ``rows`` with means ``y`` and stds ``u`` [rad].
+
+        Returns the new batch counts (float) of ``rows``.
+        """
+        self.nbat[rows] += 1
+        cnt = self.nbat[rows].astype(float)
+        dy = y - self.y_mean[rows]
+        self.y_mean[rows] += dy / cnt
+        self.y_m2[rows] += dy * (y - self.y_mean[rows])
+        du = u - self.u_mean[rows]
+        self.u_mean[rows] += du / cnt
+        self.u_m2[rows] += du * (u - self.u_mean[rows])
+        return cnt
+
+
+class _AdaptiveRun:
+    """The adaptive JCGM 101 (7.9) run of :func:`monte_carlo`: rounds of batches until stable.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The one random stream of the call.
+    points : _Points
+        The flattened points.
+    moments : _Moments
+        Accumulator of all trials (filled by the run).
+    plan : _Adaptive
+        Digits, batch size, batch cap and chunk.
+    """
+
+    def __init__(self, rng, points, moments, plan):
+        self.plan = plan
+        self.moments = moments
+        self.batches = _BatchRecord(points.size)
+        self.sampler = None
+        if points.size:
+            self.sampler = _Sampler(rng, points, min(plan.chunk, points.size * plan.h * plan.nb_max))
+
+    def run(self):
+        """Draw rounds until every point is stabilised or capped.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(trials used (int64), converged (bool))`` per point.
+        """
+        while not np.all(self.batches.finished):
+            self._round()
+        return self.batches.nbat * self.plan.h, self.batches.converged
+
+    def _round(self):
+        """One round: the batches the active points still need, drawn chunk by chunk."""
+        act = np.flatnonzero(~self.batches.finished)
+        k = self._batches_per_point(act)
+        g = max(1, self.plan.chunk // (k * self.plan.h))
+        for p0 in range(0, len(act), g):
+            self._block(act[p0:p0 + g], k)
+
+    def _batches_per_point(self, act):
+        """Batches to draw this round for the points ``act``.
+
+        The predicted remaining need, but at most as many as already done (so
+        that overshoot is bounded by the work done) and at most what fits in a
+        chunk.
+        """
+        nbat = self.batches.nbat
+        nb_a = nbat[act]
+        kp = np.where(nb_a < 2, 2 - nb_a, 1)
+        has2 = nb_a >= 2
+        if np.any(has2):
+            kp[has2] = self._predicted_need(act[has2])
+        kp = np.minimum(kp, self.plan.nb_max - nb_a)
+        return int(min(kp.max(), max(1, self.plan.chunk // self.plan.h)))
+
+    def _predicted_need(self, ia):
+        """Further batches (``>= 1``) the points ``ia`` (two or more batches) are predicted to need.
+
+        From 7.9.4: ``2 s / sqrt(b) <= delta`` needs ``b >= (2 s / delta)**2``
+        with ``s`` the larger of the batch-mean and batch-std spreads.
+        """
+        b = self.batches
+        nb2 = b.nbat[ia].astype(float)
+        u = self.moments.std(ia)
+        delta = _tolerance(u, self.plan.digits)
+        sb = np.maximum(np.sqrt(b.y_m2[ia] / (nb2 - 1.0)), np.sqrt(b.u_m2[ia] / (nb2 - 1.0)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = np.where(delta > 0, (2.0 * sb / np.where(delta > 0, delta, 1.0)) ** 2, np.inf)
+        need = np.minimum(need, float(self.plan.nb_max))
+        rem = np.ceil(need).astype(np.int64) - b.nbat[ia]
+        return np.clip(np.minimum(rem, b.nbat[ia]), 1, None)
+
+    def _block(self, rows, k):
+        """Draw ``k`` batches at ``rows`` and absorb them one batch at a time.
+
+        Batches past a point's stopping batch are discarded, so the stopping
+        rule is applied exactly after every batch.
+        """
+        bn, bmean, bm2, bm3, bm4 = self.sampler.block_moments(rows, k, self.plan.h, self.plan.chunk)
+        bstd = np.sqrt(bm2 / (bn - 1.0))
+        for j in range(k):
+            live = ~self.batches.finished[rows]
+            if not np.any(live):
+                break
+            lr = rows[live]
+            self.moments.absorb(lr, (bn, bmean[live, j], bm2[live, j], bm3[live, j], bm4[live, j]))
+            cnt = self.batches.add(lr, bmean[live, j], bstd[live, j])
+            self._check_stop(lr, cnt)
+
+    def _check_stop(self, lr, cnt):
+        """Apply the stopping rule (7.9.4 j-k) at the points ``lr`` with ``cnt`` batches."""
+        chk = cnt >= 2
+        if not np.any(chk):
+            return
+        b = self.batches
+        cr = lr[chk]
+        c = cnt[chk]
+        u = self.moments.std(cr)
+        delta = _tolerance(u, self.plan.digits)
+        sy = np.sqrt(b.y_m2[cr] / (c - 1.0) / c)
+        su = np.sqrt(b.u_m2[cr] / (c - 1.0) / c)
+        ok = (2.0 * sy <= delta) & (2.0 * su <= delta)
+        b.converged[cr] = ok
+        b.finished[cr] = ok | (b.nbat[cr] >= self.plan.nb_max)
+
+
+def _result(shape, moments, used, conv):
+    """The :class:`MCResult` of the run, in the broadcast ``shape`` of the inputs (read-only)."""
+    if moments.n.size:
+        stats = moments.stats()
     else:
         stats = tuple(np.zeros(0) for _ in range(6))
         used = np.zeros(0, dtype=np.int64)
