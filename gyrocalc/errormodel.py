@@ -217,7 +217,7 @@ def _from_moments(method, mean, var, **extra):
     return AngleError(method, mean, std, np.sqrt(mean * mean + var), **extra)
 
 
-def angle_error(u1, u2, s1, s2=None, r=0.0, method="linear", *, seed=0, digits=2,
+def angle_error(u1, u2, s1, s2=None, r=0.0, *, method="linear", seed=0, digits=2,
                 trials=None, max_trials=10_000_000):
     """Mean, standard deviation and RMS of the angle error by one method.
 
@@ -231,7 +231,7 @@ def angle_error(u1, u2, s1, s2=None, r=0.0, method="linear", *, seed=0, digits=2
         Noise standard deviation on U2; default ``s1``. [V]
     r : array_like
         Noise correlation, |r| < 1. [-]
-    method : str
+    method : str, keyword-only
         ``linear`` (seed (8), (9), (13)), ``second-order`` (corrected (10)-(12) bias
         with the linear spread), ``exact`` (seed (3), (4) through the projected-normal
         density), ``mc`` (seeded Monte Carlo), ``crb`` (Cramer-Rao bound, A unknown) or
@@ -259,27 +259,68 @@ def angle_error(u1, u2, s1, s2=None, r=0.0, method="linear", *, seed=0, digits=2
         raise SpecError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     if s2 is None:
         s2 = s1
-    u1, u2, s1, s2, r = check_noise_args(u1, u2, s1, s2, r)
-    if method == "linear":
-        return _from_moments(method, np.zeros_like(u1), linear_variance(u1, u2, s1, s2, r))
-    if method == "second-order":
-        return _from_moments(method, second_order_bias(u1, u2, s1, s2, r),
-                             linear_variance(u1, u2, s1, s2, r))
-    if method == "crb":
-        return _from_moments(method, np.zeros_like(u1), crb_variance(u1, u2, s1, s2, r))
-    if method == "crb-known-amplitude":
-        return _from_moments(method, np.zeros_like(u1),
-                             crb_variance_known_amplitude(u1, u2, s1, s2, r))
-    if method == "exact":
-        from ._projected import exact_moments
-
-        mean, var = exact_moments(u1, u2, s1, s2, r)
-        return _from_moments(method, mean, var)
+    args = check_noise_args(u1, u2, s1, s2, r)
     if method == "mc":
-        from .montecarlo import monte_carlo
+        return _monte_carlo_error(args, seed=seed, digits=digits, trials=trials,
+                                  max_trials=max_trials)
+    return _from_moments(method, *_MOMENTS[method](*args))
 
-        res = monte_carlo(u1, u2, s1, s2, r, seed=seed, digits=None if trials else digits,
-                          trials=trials, max_trials=max_trials)
-        return AngleError(method, res.mean_rad, res.std_rad, res.rms_rad, res.mean_se_rad,
-                          res.std_se_rad, res.rms_se_rad, np.asarray(res.trials))
-    raise AssertionError(f"internal: method {method!r} has no branch")
+
+def _linear_moments(u1, u2, s1, s2, r):
+    """Zero bias and the first-order variance, seed eqs. (8), (9), (13). [rad], [rad^2]"""
+    return np.zeros_like(u1), linear_variance(u1, u2, s1, s2, r)
+
+
+def _second_order_moments(u1, u2, s1, s2, r):
+    """The corrected second-order bias, seed eqs. (10)-(12), and the linear variance. [rad], [rad^2]"""
+    return second_order_bias(u1, u2, s1, s2, r), linear_variance(u1, u2, s1, s2, r)
+
+
+def _crb_moments(u1, u2, s1, s2, r):
+    """Zero bias and the Cramer-Rao bound with the amplitude unknown. [rad], [rad^2]"""
+    return np.zeros_like(u1), crb_variance(u1, u2, s1, s2, r)
+
+
+def _crb_known_amplitude_moments(u1, u2, s1, s2, r):
+    """Zero bias and the Cramer-Rao bound with the amplitude known. [rad], [rad^2]"""
+    return np.zeros_like(u1), crb_variance_known_amplitude(u1, u2, s1, s2, r)
+
+
+def _exact_moments(u1, u2, s1, s2, r):
+    """Exact mean and variance of the wrapped error, seed eqs. (3), (4). [rad], [rad^2]"""
+    from ._projected import exact_moments
+
+    return exact_moments(u1, u2, s1, s2, r)
+
+
+#: The analytic methods of :func:`angle_error`: (u1, u2, s1, s2, r) -> (mean, variance)
+_MOMENTS = {
+    "linear": _linear_moments,
+    "second-order": _second_order_moments,
+    "crb": _crb_moments,
+    "crb-known-amplitude": _crb_known_amplitude_moments,
+    "exact": _exact_moments,
+}
+
+
+def _monte_carlo_error(args, *, seed, digits, trials, max_trials):
+    """The ``mc`` method of :func:`angle_error`: the seeded Monte Carlo of :func:`monte_carlo`.
+
+    Parameters
+    ----------
+    args : tuple of numpy.ndarray
+        The checked ``(u1, u2, s1, s2, r)`` [V, V, V, V, 1].
+    seed, digits, trials, max_trials
+        As in :func:`angle_error` (``digits`` is ignored for a fixed ``trials``).
+
+    Returns
+    -------
+    AngleError
+        Mean, std and rms [rad], their standard errors [rad] and the trials used.
+    """
+    from .montecarlo import monte_carlo
+
+    res = monte_carlo(*args, seed=seed, digits=None if trials else digits,
+                      trials=trials, max_trials=max_trials)
+    return AngleError("mc", res.mean_rad, res.std_rad, res.rms_rad, res.mean_se_rad,
+                      res.std_se_rad, res.rms_se_rad, np.asarray(res.trials))

@@ -163,3 +163,15 @@ def test_angle_error_broadcasts_and_methods():
     assert so.rms_rad == pytest.approx(math.hypot(so.mean_rad, so.std_rad))
     with pytest.raises(ValueError, match="unknown method 'bogus'"):
         angle_error(0.3, 1.0, 0.05, method="bogus")
+
+
+def test_angle_error_method_is_keyword_only_and_every_method_has_a_model():
+    # at most five positional parameters (u1, u2, s1, s2, r): the method is named
+    with pytest.raises(TypeError):
+        angle_error(0.3, 1.0, 0.05, 0.05, 0.5, "exact")
+    from gyrocalc.errormodel import _MOMENTS, METHODS
+
+    assert set(_MOMENTS) | {"mc"} == set(METHODS)
+    for method in METHODS:
+        res = angle_error(0.3, 1.0, 0.05, 0.05, 0.5, method=method, trials=200)
+        assert res.method == method and np.isfinite(res.rms_rad)
