@@ -71,6 +71,7 @@ Moments are normalised by the computed zeroth moment (which is 1 to rounding; se
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.polynomial.hermite_e import hermegauss
@@ -255,58 +256,168 @@ def _moments_gl(kappa, beta, gamma, nj):
     for lo in range(0, npts, chunk):
         sl = slice(lo, min(npts, lo + chunk))
         k, b, g = kappa[sl], beta[sl], gamma[sl]
-        brk, win = _uniform_breakpoints(k)
-        if njmax > 0:
-            phr, eta = _branch_points(b, g)
-            # copies phr + k pi: phr and c_in lie in [-pi, pi]; c_out lies just outside
-            # and only its inner side matters (it limits the panels near the ends)
-            pos = phr >= 0.0
-            c_in = np.where(pos, phr - np.pi, phr + np.pi)[:, None]
-            c_out = np.where(pos, phr + np.pi, phr - np.pi)[:, None]
-            sgn_out = np.where(pos, -1.0, 1.0)[:, None]
-            # graded steps (eta/2) _GRADE^j, j < nj; the unused ones are pushed outside
-            # the window, so that they collapse onto its ends
-            j = np.arange(njmax)
-            steps = np.where(j < nj[sl, None], 0.5 * eta[:, None] * _GRADE ** j, 4.0 * np.pi)
-            phr = phr[:, None]
-            brk = np.concatenate([brk, phr - steps, phr + steps, c_in - steps,
-                                  c_in + steps, c_out + sgn_out * steps], axis=1)
-        np.clip(brk, -win[:, None], win[:, None], out=brk)
-        brk.sort(axis=1)
+        brk = _breakpoints(k, b, g, nj[sl], njmax)
+        out[:, sl] = _panel_moments(_Panels.of(brk), k, b, g)
+    return out[0], out[1], out[2]
+
+
+def _graded_breakpoints(beta, gamma, nj, njmax):
+    """Breakpoints graded towards the real parts ``+- k pi`` of the branch points. [rad]
+
+    Steps ``(eta/2) _GRADE^j``, ``j < nj`` (per point), on both sides of the branch point
+    ``phr``, of its copy ``c_in`` on the other side of the circle, and on the inner side
+    of the copy ``c_out`` just outside; the ``njmax - nj`` unused steps are pushed outside
+    the window, so that they collapse onto its ends. Returns ``5 njmax`` columns.
+    """
+    phr, eta = _branch_points(beta, gamma)
+    # copies phr + k pi: phr and c_in lie in [-pi, pi]; c_out lies just outside
+    # and only its inner side matters (it limits the panels near the ends)
+    pos = phr >= 0.0
+    c_in = np.where(pos, phr - np.pi, phr + np.pi)[:, None]
+    c_out = np.where(pos, phr + np.pi, phr - np.pi)[:, None]
+    sgn_out = np.where(pos, -1.0, 1.0)[:, None]
+    j = np.arange(njmax)
+    steps = np.where(j < nj[:, None], 0.5 * eta[:, None] * _GRADE ** j, 4.0 * np.pi)
+    phr = phr[:, None]
+    return [phr - steps, phr + steps, c_in - steps, c_in + steps, c_out + sgn_out * steps]
+
+
+def _breakpoints(kappa, beta, gamma, nj, njmax):
+    """Sorted panel breakpoints of each point, one padded row per point. [rad]
+
+    The uniform breakpoints of :func:`_uniform_breakpoints` and, when ``njmax > 0``, the
+    graded ones of :func:`_graded_breakpoints`, clipped to the window.
+    """
+    brk, win = _uniform_breakpoints(kappa)
+    if njmax > 0:
+        brk = np.concatenate([brk] + _graded_breakpoints(beta, gamma, nj, njmax), axis=1)
+    np.clip(brk, -win[:, None], win[:, None], out=brk)
+    brk.sort(axis=1)
+    return brk
+
+
+@dataclass(frozen=True)
+class _Panels:
+    """The non-empty quadrature panels of a set of points, flattened.
+
+    Attributes
+    ----------
+    pid : ndarray
+        Point (row) of each panel, in row order. [-]
+    half : ndarray
+        Half-width of each panel. [rad]
+    mid : ndarray
+        Midpoint of each panel, shape ``(panels, 1)``. [rad]
+    n : int
+        Number of points.
+    """
+
+    pid: np.ndarray
+    half: np.ndarray
+    mid: np.ndarray
+    n: int
+
+    @classmethod
+    def of(cls, brk):
+        """The panels between the sorted breakpoint rows ``brk``, zero-width ones dropped."""
         half = 0.5 * (brk[:, 1:] - brk[:, :-1])
         keep = half > 0.0
         pid = np.nonzero(keep)[0]  # point of each kept panel (rows in order)
         half = half[keep]
         mid = (brk[:, :-1][keep] + half)[:, None]
-        # sin, cos at the nodes mid + half x: trig of the panel midpoint only (every
-        # panel lies inside a uniform one, so |half x| <= max(hu)/2 < 0.4)
-        ds, dc = _sincos_small(half[:, None] * _GL_X)
-        sm, cm = np.sin(mid), np.cos(mid)
+        return cls(pid=pid, half=half, mid=mid, n=brk.shape[0])
+
+    def node_sincos(self):
+        """``sin(phi), cos(phi)`` at the nodes ``mid + half x``, shape ``(panels, _GL_N)``.
+
+        Trig of the panel midpoint only, by the addition theorem (every panel lies
+        inside a uniform one, so ``|half x| <= max(hu)/2 < 0.4``).
+        """
+        ds, dc = _sincos_small(self.half[:, None] * _GL_X)
+        sm, cm = np.sin(self.mid), np.cos(self.mid)
         sp = sm * dc
         sp += cm * ds
         cp = cm * dc
         cp -= sm * ds
-        kk = k[pid, None]
-        # f sqrt(2 pi) = exp(-kappa^2/2)/sqrt(2 pi) + m Phi(m) exp(-(kappa sin)^2/2),
-        # m = kappa cos(phi): no overflow anywhere; for m < 0 the two terms cancel, but
-        # only to absolute errors of order 1e-16 exp(-kappa^2/2) (negligible)
-        m = kk * cp
-        f = ndtr(m)
-        f *= m
-        np.multiply(kk, sp, out=m)
-        m *= m
-        m *= -0.5
-        f *= np.exp(m, out=m)
-        f += np.exp(-0.5 * kk * kk) / _SQRT2PI
-        e = np.arctan2(b[pid, None] * sp, cp + g[pid, None] * sp)
-        wh = half * (1.0 / _SQRT2PI)
-        n = k.size
-        out[0, sl] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=n)
-        f *= e
-        out[1, sl] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=n)
-        f *= e
-        out[2, sl] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=n)
-    return out[0], out[1], out[2]
+        return sp, cp
+
+
+def _scaled_weight(kk, sp, cp):
+    """``f_kappa(phi) sqrt(2 pi)`` at the nodes, from ``sin(phi)``, ``cos(phi)``. [1/rad]
+
+    ``f sqrt(2 pi) = exp(-kappa^2/2)/sqrt(2 pi) + m Phi(m) exp(-(kappa sin)^2/2)``,
+    ``m = kappa cos(phi)``: no overflow anywhere; for ``m < 0`` the two terms cancel, but
+    only to absolute errors of order ``1e-16 exp(-kappa^2/2)`` (negligible).
+    """
+    m = kk * cp
+    f = ndtr(m)
+    f *= m
+    np.multiply(kk, sp, out=m)
+    m *= m
+    m *= -0.5
+    f *= np.exp(m, out=m)
+    f += np.exp(-0.5 * kk * kk) / _SQRT2PI
+    return f
+
+
+def _panel_moments(panels, kappa, beta, gamma):
+    """Raw moments ``(I0, I1, I2)`` per point, shape ``(3, n)``: Gauss-Legendre on ``panels``."""
+    pid = panels.pid
+    sp, cp = panels.node_sincos()
+    kk = kappa[pid, None]
+    f = _scaled_weight(kk, sp, cp)
+    e = np.arctan2(beta[pid, None] * sp, cp + gamma[pid, None] * sp)
+    wh = panels.half * (1.0 / _SQRT2PI)
+    out = np.empty((3, panels.n))
+    out[0] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=panels.n)
+    f *= e
+    out[1] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=panels.n)
+    f *= e
+    out[2] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=panels.n)
+    return out
+
+
+def _is_high_snr(kappa, beta, gamma):
+    """Points of the Gauss-Hermite class: ``kappa >= _KAPPA_HI`` and far branch points.
+
+    The distance of the branch points from the origin in ``x = kappa sin(phi)`` is
+    ``kappa |sin(phi_s)| = kappa / sqrt|z^2 + 1|``, ``z = gamma + i beta``.
+    """
+    zz = np.hypot(gamma, beta + 1.0) * np.hypot(gamma, beta - 1.0)
+    with np.errstate(divide="ignore"):
+        rs = kappa / np.sqrt(zz)
+    return (kappa >= _KAPPA_HI) & (rs >= _RS_HI)
+
+
+def _graded_counts(kappa, beta, gamma):
+    """Graded breakpoints per side of a branch point, ``nj`` (int), of each point.
+
+    Steps ``(eta/2) _GRADE^j``, ``j < nj``, reaching the widest uniform panel; none when
+    the branch points are farther than two panels from the real axis; at most ``_J_MAX``.
+    """
+    _, _, hu = _window(kappa)
+    _, eta = _branch_points(beta, gamma)
+    with np.errstate(divide="ignore"):
+        nj = np.ceil(np.log(np.maximum(2.0 * hu / eta, 1.0)) / np.log(_GRADE))
+    nj = nj.astype(int) + 1
+    return np.where(eta >= 2.0 * hu, 0, np.minimum(nj, _J_MAX))
+
+
+def _moments_composite(kappa, beta, gamma):
+    """Raw moments (I0, I1, I2) of the composite Gauss-Legendre class; 1-D inputs.
+
+    One group for ``nj <= _NJ_GROUP`` (all points of usual noise shapes), then groups
+    of ``_NJ_GROUP``: bounds the padding of the breakpoint rows.
+    """
+    nj = _graded_counts(kappa, beta, gamma)
+    r0 = np.empty(kappa.size)
+    r1 = np.empty(kappa.size)
+    r2 = np.empty(kappa.size)
+    key = np.maximum(nj - 1, 0) // _NJ_GROUP
+    for kv in np.unique(key):
+        sel = key == kv
+        r0[sel], r1[sel], r2[sel] = _moments_gl(kappa[sel], beta[sel], gamma[sel], nj[sel])
+    return r0, r1, r2
 
 
 def _raw_moments(u1, u2, s1, s2, r):
@@ -334,35 +445,13 @@ def _raw_moments(u1, u2, s1, s2, r):
         return i0.reshape(shape), i1.reshape(shape), i2.reshape(shape)
     with np.errstate(under="ignore"):
         kappa, beta, gamma = _reduced_parameters(u1, u2, s1, s2, r)
-        # distance of the branch points from the origin in x = kappa sin(phi):
-        # |sin(phi_s)| = 1/sqrt|z^2 + 1|, z = gamma + i beta
-        zz = np.hypot(gamma, beta + 1.0) * np.hypot(gamma, beta - 1.0)
-        with np.errstate(divide="ignore"):
-            rs = kappa / np.sqrt(zz)
-        hi = (kappa >= _KAPPA_HI) & (rs >= _RS_HI)
+        hi = _is_high_snr(kappa, beta, gamma)
         if hi.any():
             i0[hi], i1[hi], i2[hi] = _moments_gh(kappa[hi], beta[hi], gamma[hi])
         lo = ~hi
         if lo.any():
-            k, b, g = kappa[lo], beta[lo], gamma[lo]
-            _, _, hu = _window(k)
-            _, eta = _branch_points(b, g)
-            # graded breakpoints (eta/2) _GRADE^j, j < nj, reaching the widest uniform panel
-            with np.errstate(divide="ignore"):
-                nj = np.ceil(np.log(np.maximum(2.0 * hu / eta, 1.0)) / np.log(_GRADE))
-            nj = nj.astype(int) + 1
-            nj = np.where(eta >= 2.0 * hu, 0, np.minimum(nj, _J_MAX))
             idx = np.flatnonzero(lo)
-            r0 = np.empty(idx.size)
-            r1 = np.empty(idx.size)
-            r2 = np.empty(idx.size)
-            # one group for nj <= _NJ_GROUP (all points of usual noise shapes), then
-            # groups of _NJ_GROUP: bounds the padding of the breakpoint rows
-            key = np.maximum(nj - 1, 0) // _NJ_GROUP
-            for kv in np.unique(key):
-                sel = key == kv
-                r0[sel], r1[sel], r2[sel] = _moments_gl(k[sel], b[sel], g[sel], nj[sel])
-            i0[idx], i1[idx], i2[idx] = r0, r1, r2
+            i0[idx], i1[idx], i2[idx] = _moments_composite(kappa[lo], beta[lo], gamma[lo])
     return i0.reshape(shape), i1.reshape(shape), i2.reshape(shape)
 
 
@@ -446,18 +535,22 @@ def exact_coverage(t, u1, u2, s1, s2, r, *, panels=12):
     phi_lo = np.arctan2(-np.sin(tt), beta * np.cos(tt) + gamma * np.sin(tt))
     with np.errstate(divide="ignore"):
         w = np.minimum(np.pi, 14.0 / kappa)
-    x, wts = np.polynomial.legendre.leggauss(20)
-
-    def integral(lo, hi):
-        edges = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, panels + 1)
-        a, b = edges[..., :-1, None], edges[..., 1:, None]
-        phi = 0.5 * (a + b) + 0.5 * (b - a) * x
-        f = _weight(kappa[..., None, None], phi)
-        return np.sum(0.5 * (b - a) * wts * f, axis=(-1, -2))
-
     lo = np.maximum(phi_lo, -w)
     hi = np.minimum(phi_hi, w)
-    inside = integral(lo, np.maximum(hi, lo))
-    total = integral(-w, w)
+    inside = _weight_integral(kappa, lo, np.maximum(hi, lo), panels)
+    total = _weight_integral(kappa, -w, w, panels)
     p = np.where(t >= np.pi, 1.0, inside / total)
     return np.clip(p, 0.0, 1.0)
+
+
+def _weight_integral(kappa, lo, hi, panels):
+    """Integral of ``f_kappa`` over ``[lo, hi]`` by ``panels`` uniform 20-point Gauss-Legendre panels. [-]
+
+    ``kappa``, ``lo`` and ``hi`` broadcast; ``lo <= hi`` [rad].
+    """
+    x, wts = np.polynomial.legendre.leggauss(20)
+    edges = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, panels + 1)
+    a, b = edges[..., :-1, None], edges[..., 1:, None]
+    phi = 0.5 * (a + b) + 0.5 * (b - a) * x
+    f = _weight(kappa[..., None, None], phi)
+    return np.sum(0.5 * (b - a) * wts * f, axis=(-1, -2))
