@@ -214,45 +214,73 @@ def parse_quantity(value: object, kind: str) -> float:
         On a malformed string, an unknown unit, a unit of another kind, a boolean or
         a NaN or infinite value.
     """
-    table, _, _ = KINDS[kind]
+    if kind not in KINDS:  # a programming error, before any check of the value
+        raise KeyError(kind)
     if isinstance(value, bool) or value is None:
         raise UnitError(f"{expected_text(kind)}, got {_describe(value)}")
     if isinstance(value, (int, float)):
-        try:
-            number, factor = float(value), 1.0
-        except OverflowError:
-            raise UnitError(f"is beyond the float range (about 1.8e308), got {str(value)[:12]}...") from None
+        number, factor = _plain_number(value), 1.0
     elif isinstance(value, str):
-        text = value.strip()
-        if text.lower() in {"nan", "inf", "+inf", "-inf", "infinity", "-infinity"}:
-            raise UnitError(f"must be finite, got {_describe(value)}")
-        m = _QUANTITY.match(text)
-        if not m:
-            raise UnitError(f"{_ascii_hint(text)}{expected_text(kind)}, got {_describe(value)}")
-        number = float(m.group(1))
-        unit = m.group(2)
-        if unit == "":
-            factor = 1.0
-        elif unit in table:
-            factor = table[unit]
-        else:
-            other = _unit_kind(unit)
-            if kind == "voltage" and other == "amplitude":
-                raise UnitError(f"{unit!r} (an rms, peak or peak-to-peak value) is accepted only for the carrier's "
-                                f"amplitudes ({AMPLITUDE_KEYS}); here write a plain voltage such as '200 mV' "
-                                f"(units: {_SHOWN['voltage']}), got {_describe(value)}")
-            if other is not None:
-                raise UnitError(
-                    f"{unit!r} is a unit of {other}, {expected_text(kind)}, got {_describe(value)}"
-                )
-            raise UnitError(f"unknown unit {unit!r}, {expected_text(kind)}, got {_describe(value)}")
+        number, factor = _number_and_unit(value, kind)
     else:
         raise UnitError(f"{expected_text(kind)}, got {type(value).__name__} {_describe(value)}")
+    _check_finite(number, value)
+    return _in_float_range(number, number * factor, value)
+
+
+def _plain_number(value: int | float) -> float:
+    """A bare number (already in SI units) as a float; refused beyond the float range."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise UnitError(f"is beyond the float range (about 1.8e308), got {str(value)[:12]}...") from None
+
+
+def _number_and_unit(value: str, kind: str) -> tuple[float, float]:
+    """The number written in ``value`` and the SI factor of its unit (1 for none).
+
+    Raises :class:`UnitError` for a spelled-out NaN or infinity or a malformed string.
+    """
+    text = value.strip()
+    if text.lower() in {"nan", "inf", "+inf", "-inf", "infinity", "-infinity"}:
+        raise UnitError(f"must be finite, got {_describe(value)}")
+    m = _QUANTITY.match(text)
+    if not m:
+        raise UnitError(f"{_ascii_hint(text)}{expected_text(kind)}, got {_describe(value)}")
+    number = float(m.group(1))
+    unit = m.group(2)
+    if unit == "":
+        return number, 1.0
+    return number, _unit_factor(unit, kind, value)
+
+
+def _unit_factor(unit: str, kind: str, value: str) -> float:
+    """The SI factor of ``unit`` for a quantity of ``kind``.
+
+    Raises :class:`UnitError` for an amplitude form on a plain voltage, a unit of
+    another kind, or an unknown unit, with the units that are accepted.
+    """
+    table, _, _ = KINDS[kind]
+    if unit in table:
+        return table[unit]
+    other = _unit_kind(unit)
+    if kind == "voltage" and other == "amplitude":
+        raise UnitError(f"{unit!r} (an rms, peak or peak-to-peak value) is accepted only for the carrier's "
+                        f"amplitudes ({AMPLITUDE_KEYS}); here write a plain voltage such as '200 mV' "
+                        f"(units: {_SHOWN['voltage']}), got {_describe(value)}")
+    if other is not None:
+        raise UnitError(
+            f"{unit!r} is a unit of {other}, {expected_text(kind)}, got {_describe(value)}"
+        )
+    raise UnitError(f"unknown unit {unit!r}, {expected_text(kind)}, got {_describe(value)}")
+
+
+def _check_finite(number: float, value: object) -> None:
+    """Refuse a NaN or infinite ``number`` (the one written in ``value``)."""
     if not math.isfinite(number):
         if isinstance(value, str) and "inf" not in value.lower():
             raise UnitError(f"is beyond the float range (about 1.8e308), got {_describe(value)}")
         raise UnitError(f"must be finite, got {_describe(value)}")
-    return _in_float_range(number, number * factor, value)
 
 
 #: levels in dB beyond this are amplitude ratios of 10^50 or 10^-50: no noise floor or
@@ -322,27 +350,46 @@ def parse_level(value: object) -> Level:
     if isinstance(value, str):
         m = _SIGMA.match(value)
         if m:
-            k = float(m.group(1))
-            if not (math.isfinite(k) and k > 0):
-                raise UnitError(f"the number of sigmas must be positive, got {value!r}")
-            return Level(k=k, coverage=None, text=f"{k:g} sigma")
-        try:
-            if not re.fullmatch(rf"\s*{_NUMBER}\s*", value):  # float() also takes non-ASCII digits and 'inf'
-                raise ValueError(value)
-            p = float(value)
-        except ValueError:
-            raise UnitError(
-                f"{_ascii_hint(value)}expected 'k sigma' (e.g. '3 sigma') or a coverage probability in (0, 1), "
-                f"got {value!r}"
-            ) from None
+            return _sigma_level(float(m.group(1)), value)
+        p = _probability_text(value)
     elif isinstance(value, (int, float)):
-        try:
-            p = float(value)
-        except OverflowError:
-            raise UnitError(f"a coverage probability must be in (0, 1), got {str(value)[:12]}... "
-                            "(beyond the float range)") from None
+        p = _probability_number(value)
     else:
         raise UnitError(f"expected 'k sigma' or a coverage probability in (0, 1), got {value!r}")
+    return _coverage_level(p, value)
+
+
+def _sigma_level(k: float, value: str) -> Level:
+    """The level ``k`` sigma [-] written as ``value``; ``k`` must be positive and finite."""
+    if not (math.isfinite(k) and k > 0):
+        raise UnitError(f"the number of sigmas must be positive, got {value!r}")
+    return Level(k=k, coverage=None, text=f"{k:g} sigma")
+
+
+def _probability_text(value: str) -> float:
+    """The coverage probability written as the plain number ``value`` (ASCII digits only). [-]"""
+    try:
+        if not re.fullmatch(rf"\s*{_NUMBER}\s*", value):  # float() also takes non-ASCII digits and 'inf'
+            raise ValueError(value)
+        return float(value)
+    except ValueError:
+        raise UnitError(
+            f"{_ascii_hint(value)}expected 'k sigma' (e.g. '3 sigma') or a coverage probability in (0, 1), "
+            f"got {value!r}"
+        ) from None
+
+
+def _probability_number(value: int | float) -> float:
+    """The coverage probability given as a number, as a float. [-]"""
+    try:
+        return float(value)
+    except OverflowError:
+        raise UnitError(f"a coverage probability must be in (0, 1), got {str(value)[:12]}... "
+                        "(beyond the float range)") from None
+
+
+def _coverage_level(p: float, value: object) -> Level:
+    """The level of the two-sided coverage probability ``p`` in (0, 1): k = Phi^-1((1 + p) / 2). [-]"""
     if not (math.isfinite(p) and 0.0 < p < 1.0):
         raise UnitError(f"a coverage probability must be in (0, 1), got {value!r}")
     from statistics import NormalDist  # only here: the statistics module is slow to import
