@@ -133,16 +133,7 @@ def resolve_output(path, option: str = "-o", inputs=()) -> OutputTarget:
     given = os.fspath(path)
     if isinstance(given, bytes):
         given = os.fsdecode(given)
-    if given == "":
-        raise GyrocalcError(f"{option} '': an empty file name; give a file name")
-    if given == "-":
-        raise GyrocalcError(f"{option} -: '-' means standard output, which the command line writes; "
-                            "give a file name")
-    seps = (os.sep, os.altsep) if os.altsep else (os.sep,)
-    if given.endswith(seps):
-        raise GyrocalcError(f"{option} {given}: ends with a slash, which names a folder; expected a file name")
-    if os.path.basename(given) in (".", ".."):
-        raise GyrocalcError(f"{option} {given}: names a folder; expected a file name")
+    _check_file_name(given, option)
     if given.startswith(_STREAM_PREFIXES) or given == "/dev/null":
         return OutputTarget(given, Path(given), "stream", option=option)
     real = Path(os.path.realpath(given))
@@ -158,6 +149,36 @@ def resolve_output(path, option: str = "-o", inputs=()) -> OutputTarget:
         return OutputTarget(given, real, "new", option=option)
     if stat.S_ISDIR(st.st_mode):
         raise GyrocalcError(f"{option} {given}: is a directory, expected a file name")
+    _refuse_inputs(real, inputs, given=given, option=option)
+    return _existing_target(given, real, st, option)
+
+
+def _check_file_name(given: str, option: str) -> None:
+    """Refuse a name that cannot be an output file: empty, ``-``, a folder's name.
+
+    Raises
+    ------
+    GyrocalcError
+        For an empty name, ``-`` (standard output), a name ending in a slash, ``.`` or ``..``.
+    """
+    if given == "":
+        raise GyrocalcError(f"{option} '': an empty file name; give a file name")
+    if given == "-":
+        raise GyrocalcError(f"{option} -: '-' means standard output, which the command line writes; "
+                            "give a file name")
+    seps = (os.sep, os.altsep) if os.altsep else (os.sep,)
+    if given.endswith(seps):
+        raise GyrocalcError(f"{option} {given}: ends with a slash, which names a folder; expected a file name")
+    if os.path.basename(given) in (".", ".."):
+        raise GyrocalcError(f"{option} {given}: names a folder; expected a file name")
+
+
+def _refuse_inputs(real: Path, inputs, *, given: str, option: str) -> None:
+    """Refuse an existing output ``real`` that is one of the command's ``inputs`` (by file identity).
+
+    ``None`` and ``-`` (standard input) among ``inputs`` are skipped; an input that
+    cannot be compared (missing, unreadable) is not the output.
+    """
     for inp in inputs:
         if inp is None or str(inp) == "-":
             continue
@@ -167,6 +188,14 @@ def resolve_output(path, option: str = "-o", inputs=()) -> OutputTarget:
             same = False
         if same:
             raise GyrocalcError(f"{option} {given}: is the input file {inp}; write the output to another file")
+
+
+def _existing_target(given: str, real: Path, st: os.stat_result, option: str) -> OutputTarget:
+    """The target of an existing output ``real`` (``given`` as named) with status ``st``.
+
+    A character device or fifo is a stream, a regular file is replaced keeping its
+    mode, owner and links; block devices, sockets and other files are refused.
+    """
     if stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode):
         return OutputTarget(given, real, "stream", option=option, ident=(st.st_dev, st.st_ino))
     if not stat.S_ISREG(st.st_mode):
