@@ -191,23 +191,10 @@ def _print_table(t, console, drop=()) -> None:
     the columns with the headers ``drop`` go, least important first, and a dim note names
     them. If even then the table is too wide, rich folds it (no "…", nothing lost).
     """
-    from rich.measure import Measurement
-
     drop = _encodable(t, console, drop)
     width = console.width
     opts = console.options.update_width(max(width, 10_000))
-
-    def widths():
-        need, full = [], []
-        for i, c in enumerate(t.columns):
-            pad = t._get_padding_width(i)
-            sizes = [Measurement.get(console, opts, r) for r in [c.header, *c._cells]]
-            lo, hi = max(m.minimum for m in sizes), max(m.maximum for m in sizes)
-            need.append((hi if c.no_wrap else lo) + pad)
-            full.append(hi + pad)
-        return need, full
-
-    need, full = widths()
+    need, full = _column_widths(t, console, opts)
     dropped = []
     for header in drop:
         if sum(need) <= width:
@@ -219,7 +206,7 @@ def _print_table(t, console, drop=()) -> None:
         for j, c in enumerate(t.columns):
             c._index = j
         dropped.append(" ".join(str(header).split()))
-        need, full = widths()
+        need, full = _column_widths(t, console, opts)
     if sum(need) <= width < sum(full):
         # the wrapping columns share what the others leave, each at least its longest word
         spare = width - sum(need)
@@ -231,6 +218,24 @@ def _print_table(t, console, drop=()) -> None:
     if dropped:
         console.print(f"[dim]not shown at this width: {'; '.join(dropped)} (a wider terminal or --format json "
                       "has them)[/]")
+
+
+def _column_widths(t, console, opts) -> tuple[list[int], list[int]]:
+    """Each column's needed and full width [cells] on ``console`` with render options ``opts``.
+
+    Needed: the widest cell of a column that does not wrap, the longest word of one that
+    does; full: the widest cell; both with the column's padding.
+    """
+    from rich.measure import Measurement
+
+    need, full = [], []
+    for i, c in enumerate(t.columns):
+        pad = t._get_padding_width(i)
+        sizes = [Measurement.get(console, opts, r) for r in [c.header, *c._cells]]
+        lo, hi = max(m.minimum for m in sizes), max(m.maximum for m in sizes)
+        need.append((hi if c.no_wrap else lo) + pad)
+        full.append(hi + pad)
+    return need, full
 
 
 def floor_needed(case, ref: str) -> str:
@@ -249,17 +254,69 @@ def floor_needed(case, ref: str) -> str:
 
 def solution_table(sol, console) -> None:
     """Render a :class:`gyrocalc.budget.Solution` on a rich console."""
-    from rich.table import Table
+    view = _SolutionView.of(sol)
+    console.print("\n".join(_summary_lines(sol, view)))
+    t, notes = _cases_table(sol, view)
+    # narrow terminals: the density (sensitivity over the bandwidth) first, then the
+    # ideal SNR (from the bits) and the floor needed (the floor less the margin)
+    _print_table(t, console, drop=("density\ninput", "SNR\ndB", f"needed\n{view.ref}"))
+    _print_case_notes(sol, console, view, notes)
+    _adc_and_gyro(sol, console, view.ref, view.ang)
+    if sol.systematics is not None:
+        systematics_table(sol, console, view.ang)
 
-    req = sol.requirements
-    ref = DB_LABEL[req.noise_reference]
-    unit, per = _angle_unit(req.target_electrical_rad)
-    ang = lambda x: "0" if _is_zero(x, None) else f"{x / per:.4g} {unit}"  # noqa: E731
-    rotation = req.target_electrical_rad != req.target_angle_error_rad
-    amp_max = sol.amplitude_max_v
+
+@dataclass(frozen=True)
+class _SolutionView:
+    """How a solution's figures are shown: the noise reference, the angle unit, the frame.
+
+    Attributes
+    ----------
+    req : Requirements
+        The solution's requirements.
+    ref : str
+        Label of the noise-floor reference (``dBFS``, ``dBV``, ...).
+    unit : str
+        Angle unit of the table (from the electrical target).
+    per : float
+        Size of ``unit``. [rad]
+    rotation : bool
+        Whether the target is stated in rotation (a column for the rotation angle).
+    to_rot : float
+        Rotation angle per electrical angle (1 when ``rotation`` is false). [-]
+    has_density : bool
+        Whether some case has an input noise density (a column for it).
+    """
+
+    req: object
+    ref: str
+    unit: str
+    per: float
+    rotation: bool
+    to_rot: float
+    has_density: bool
+
+    @classmethod
+    def of(cls, sol) -> "_SolutionView":
+        """The view of :class:`gyrocalc.budget.Solution` ``sol``."""
+        req = sol.requirements
+        unit, per = _angle_unit(req.target_electrical_rad)
+        rotation = req.target_electrical_rad != req.target_angle_error_rad
+        to_rot = req.target_angle_error_rad / req.target_electrical_rad if rotation else 1.0
+        return cls(req=req, ref=DB_LABEL[req.noise_reference], unit=unit, per=per, rotation=rotation,
+                   to_rot=to_rot, has_density=any(c.sensitivity_v_per_sqrt_hz is not None for c in sol.cases))
+
+    def ang(self, x) -> str:
+        """An angle [rad] in the view's unit; ``0`` when numerically zero."""
+        return "0" if _is_zero(x, None) else f"{x / self.per:.4g} {self.unit}"
+
+
+def _summary_lines(sol, view) -> list[str]:
+    """The lines above a solution's table: the answer, the target, the worst case, the limits."""
+    req, ang, ref = view.req, view.ang, view.ref
     lines = [
         f"[bold]target[/] {ang(req.target_angle_error_rad)} ({req.target_level})"
-        + (f" of rotation = {ang(req.target_electrical_rad)} electrical" if rotation else "")
+        + (f" of rotation = {ang(req.target_electrical_rad)} electrical" if view.rotation else "")
         + f"  →  σα* = {ang(req.target_sigma_rad)} (1 sigma)",
         f"[bold]worst case[/] A_min = {format_quantity(req.worst_case_amplitude_v, 'V')} at "
         f"α = {math.degrees(req.worst_case_angle_rad):.0f} deg;  ADC ±{format_quantity(req.full_scale_v, 'V')}",
@@ -278,86 +335,147 @@ def solution_table(sol, console) -> None:
                         and "sigma" not in req.target_level else ""))
     best = next((c for c in sol.cases if c.feasible), None)
     if best is not None and len(sol.cases) == 1:
-        answer = f"[bold]answer[/] {best.adc_bits} bits, input noise ≤ {format_quantity(best.sensitivity_v, 'V')} rms"
-        if best.sensitivity_v_per_sqrt_hz is not None:
-            answer += f" = {format_quantity(best.sensitivity_v_per_sqrt_hz, 'V/√Hz')}"
-        if best.adc_noise_allowed_v is not None and req.sample_rate_hz is not None:
-            answer += f"; ADC SNR ≥ {best.adc_snr_required_db:.1f} dBFS (full-scale sine)"
-        lines.insert(0, answer)
+        lines.insert(0, _answer_line(best, req))
     if sol.source:
         lines.insert(0, f"[dim]{sol.source}[/]")
-    console.print("\n".join(lines))
-    has_density = any(c.sensitivity_v_per_sqrt_hz is not None for c in sol.cases)
+    return lines
+
+
+def _answer_line(best, req) -> str:
+    """The one-line answer of a single-floor solution: bits, input noise, ADC SNR."""
+    answer = f"[bold]answer[/] {best.adc_bits} bits, input noise ≤ {format_quantity(best.sensitivity_v, 'V')} rms"
+    if best.sensitivity_v_per_sqrt_hz is not None:
+        answer += f" = {format_quantity(best.sensitivity_v_per_sqrt_hz, 'V/√Hz')}"
+    if best.adc_noise_allowed_v is not None and req.sample_rate_hz is not None:
+        answer += f"; ADC SNR ≥ {best.adc_snr_required_db:.1f} dBFS (full-scale sine)"
+    return answer
+
+
+@dataclass(frozen=True)
+class _CaseNotes:
+    """What the notes under a solution's table name, per noise floor (floor text, case).
+
+    Attributes
+    ----------
+    decided : list of tuple
+        Feasible cases where the real quantiser asked for more bits than LSB/sqrt(12).
+    dithers : list of tuple
+        Feasible cases that meet the target with fewer bits and added dither.
+    fixes : list of str
+        What each infeasible case needs, in words.
+    """
+
+    decided: list
+    dithers: list
+    fixes: list
+
+
+def _quantiser_decided(c) -> bool:
+    """Whether the real quantiser asked for more bits than the LSB/sqrt(12) model (case ``c``)."""
+    return c.adc_bits_classical is not None and c.adc_bits > c.adc_bits_classical
+
+
+def _cases_table(sol, view):
+    """The table of a solution's cases, one row per noise floor, and the notes it needs.
+
+    Returns
+    -------
+    tuple
+        ``(table, _CaseNotes)``.
+    """
+    from rich.table import Table
+
     t = Table(show_header=True, header_style="bold", box=None, pad_edge=False, padding=(0, 1))
+    _case_columns(t, view)
+    notes = _CaseNotes(decided=[], dithers=[], fixes=[])
+    for c in sol.cases:
+        nf = f"{round(c.noise_floor_db, 1):g}"
+        if c.feasible:
+            cells = _feasible_cells(c, nf, view)
+            if _quantiser_decided(c):
+                notes.decided.append((nf, c))
+            if c.adc_bits_with_dither is not None:
+                notes.dithers.append((nf, c))
+        else:
+            notes.fixes.append(_fix_text(c, nf, view, sol.amplitude_max_v))
+            cells = _infeasible_cells(c, nf, view)
+        t.add_row(*cells)
+    return t, notes
+
+
+def _case_columns(t, view) -> None:
+    """The columns of a solution's table (density and rotation only when they apply)."""
+    ref, unit = view.ref, view.unit
     _col(t, f"floor\n{ref}")
     _col(t, "ADC\nbits")
     _col(t, "SNR\ndB")
     _col(t, "sensitivity\nrms, input")
-    if has_density:
+    if view.has_density:
         _col(t, "density\ninput")
     _col(t, f"needed\n{ref}")
     _col(t, "margin\ndB")
-    _col(t, f"achieved\n{unit}" + (" el." if rotation else ""))
-    to_rot = req.target_angle_error_rad / req.target_electrical_rad if rotation else 1.0
-    if rotation:
+    _col(t, f"achieved\n{unit}" + (" el." if view.rotation else ""))
+    if view.rotation:
         _col(t, f"achieved\n{unit} rot.")
-    fixes = []
-    decided = []
-    dithers = []
-    for c in sol.cases:
-        nf = f"{round(c.noise_floor_db, 1):g}"
-        if c.feasible:
-            real = c.adc_bits_classical is not None and c.adc_bits > c.adc_bits_classical
-            cells = [nf, f"[bold green]{c.adc_bits}[/]" + ("[yellow]*[/]" if real else " "),
-                     _n(c.ideal_snr_db, ".1f"), format_quantity(c.sensitivity_v, "V")]
-            if has_density:
-                cells.append(format_quantity(c.sensitivity_v_per_sqrt_hz, "V/√Hz"))
-            cells += [_n(c.noise_floor_required_db, ".1f"), _n(c.margin_db, "+.1f"),
-                      _n(c.achieved_angle_error_rad, ".4g", per, req.target_electrical_rad)]
-            if rotation:
-                cells.append(_n(c.achieved_angle_error_rad * to_rot, ".4g", per, req.target_angle_error_rad))
-            if real:
-                decided.append((nf, c))
-            if c.adc_bits_with_dither is not None:
-                dithers.append((nf, c))
-        else:
-            fix = f"{nf} {ref}: {floor_needed(c, ref)}"
-            if c.amplitude_min_required_v is not None and c.noise_floor_required_db is not None:
-                fix += f" or A_min above {format_quantity(c.amplitude_min_required_v, 'V')}"
-                if c.amplitude_min_required_v > amp_max:
-                    fix += " (more than A_max)"
-            fixes.append(fix)
-            cells = [nf, "[red]✗[/]", "", ""] + [""] * has_density
-            cells += [_n(c.noise_floor_required_db, ".1f"), f"[red]{_n(c.margin_db, '+.1f')}[/]", ""]
-            cells += [""] * rotation
-        t.add_row(*cells)
-    # narrow terminals: the density (sensitivity over the bandwidth) first, then the
-    # ideal SNR (from the bits) and the floor needed (the floor less the margin)
-    _print_table(t, console, drop=("density\ninput", "SNR\ndB", f"needed\n{ref}"))
+
+
+def _feasible_cells(c, nf, view) -> list[str]:
+    """The row of a feasible case ``c`` at floor text ``nf``."""
+    req, per = view.req, view.per
+    cells = [nf, f"[bold green]{c.adc_bits}[/]" + ("[yellow]*[/]" if _quantiser_decided(c) else " "),
+             _n(c.ideal_snr_db, ".1f"), format_quantity(c.sensitivity_v, "V")]
+    if view.has_density:
+        cells.append(format_quantity(c.sensitivity_v_per_sqrt_hz, "V/√Hz"))
+    cells += [_n(c.noise_floor_required_db, ".1f"), _n(c.margin_db, "+.1f"),
+              _n(c.achieved_angle_error_rad, ".4g", per, req.target_electrical_rad)]
+    if view.rotation:
+        cells.append(_n(c.achieved_angle_error_rad * view.to_rot, ".4g", per, req.target_angle_error_rad))
+    return cells
+
+
+def _infeasible_cells(c, nf, view) -> list[str]:
+    """The row of an infeasible case ``c`` at floor text ``nf``: the floor needed and the margin."""
+    cells = [nf, "[red]✗[/]", "", ""] + [""] * view.has_density
+    cells += [_n(c.noise_floor_required_db, ".1f"), f"[red]{_n(c.margin_db, '+.1f')}[/]", ""]
+    cells += [""] * view.rotation
+    return cells
+
+
+def _fix_text(c, nf, view, amp_max) -> str:
+    """What the infeasible case ``c`` needs: a lower floor or a larger A_min (``amp_max``: A_max [V])."""
+    fix = f"{nf} {view.ref}: {floor_needed(c, view.ref)}"
+    if c.amplitude_min_required_v is not None and c.noise_floor_required_db is not None:
+        fix += f" or A_min above {format_quantity(c.amplitude_min_required_v, 'V')}"
+        if c.amplitude_min_required_v > amp_max:
+            fix += " (more than A_max)"
+    return fix
+
+
+def _print_case_notes(sol, console, view, notes) -> None:
+    """The notes under a solution's table: the quantiser, the dither, the fixes."""
+    ref, req = view.ref, view.req
     console.print("[dim]achieved: the worst case over every angle and A_min..A_max through the real "
                   "quantiser[/]")
-    if decided:
+    if notes.decided:
         console.print("[yellow]*[/] the real quantiser decided (the noise does not dither it): LSB/sqrt(12) "
                       "alone would ask for "
-                      + ", ".join(f"{c.adc_bits_classical} at {nf}" for nf, c in decided) + f" {ref}")
+                      + ", ".join(f"{c.adc_bits_classical} at {nf}" for nf, c in notes.decided) + f" {ref}")
     for c in sol.cases:
         if not (c.feasible and c.noise_floor_lowest_db is not None):
             continue
         nf = f"{round(c.noise_floor_db, 1):g}"
         console.print(f"  {nf} {ref}: the {c.adc_bits} bits need the front end's noise as dither: they miss "
                       f"the target below {c.noise_floor_lowest_db:.1f} {ref}")
-    for nf, c in dithers:
+    for nf, c in notes.dithers:
         console.print(
             f"  {nf} {ref}: {c.adc_bits_with_dither} bits meet the target with dither added before the ADC: "
             f"{format_quantity(c.dither_v, 'V')} rms = {c.dither_lsb:.2f} LSB per sample, independent "
-            f"per channel (achieved {_n(c.achieved_with_dither_rad, '.4g', per, req.target_electrical_rad)} {unit})")
-    if fixes:
+            f"per channel (achieved {_n(c.achieved_with_dither_rad, '.4g', view.per, req.target_electrical_rad)} "
+            f"{view.unit})")
+    if notes.fixes:
         console.print("[red]✗[/] infeasible: no ADC resolution meets the target")
-        for f in fixes:
+        for f in notes.fixes:
             console.print(f"  {f}")
-    _adc_and_gyro(sol, console, ref, ang)
-    if sol.systematics is not None:
-        systematics_table(sol, console, ang)
 
 
 def _requirement_text(t) -> str:
@@ -771,10 +889,37 @@ def plot_sweep(sw, path, fh=None) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    c_axis, curves = _sweep_curves(sw)
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 6.5), constrained_layout=True)
+    data = _PlotData.of(sw, c_axis, curves, plt.get_cmap("viridis"))
+    top = (data.bits.max() if data.bits.size else 16) + 1.5
+    any_undith, any_bad = _draw_curves(ax1, ax2, data, top)
+    top += 0.3 * max(0, len(curves) - 3)
+    all_bad = _shade_infeasible(ax1, ax2, data)
+    _label_panels(ax1, ax2, data, top)
+    _legend(fig, ax1, data, (any_bad, all_bad.any(), any_undith))
+    ax1.set_title(_plot_title(sw, c_axis), fontsize=10)
+    try:
+        save = lambda f: fig.savefig(f, dpi=130, format=Path(path).suffix.lstrip(".").lower())  # noqa: E731
+        if fh is not None:
+            save(fh)
+        else:
+            write_atomic(path, writer=save, binary=True, option="--plot")
+    finally:
+        plt.close(fig)
+
+
+def _sweep_curves(sw):
+    """The curves of a sweep plot: ``(c_axis, [(axis, value, flat point indices), ...])``.
+
+    A grid of two or more keys: one curve per picked value of the second key (at most
+    :data:`_MAX_CURVES`, evenly picked), the other keys at their first value; else one
+    curve (a zip's points in order, or a grid's first key alone).
+    """
     import numpy as np
 
-    x_axis = sw.axes[0]
-    xs = np.asarray(x_axis.values)
+    xs = np.asarray(sw.axes[0].values)
     if sw.mode == "grid" and len(sw.axes) > 1:
         c_axis = sw.axes[1]
         n2 = len(c_axis.values)
@@ -783,36 +928,88 @@ def plot_sweep(sw, path, fh=None) -> None:
         for j in picks:
             sub = [np.arange(len(xs)), np.full(len(xs), j)] + [np.zeros(len(xs), int) for _ in sw.axes[2:]]
             idx.append(np.ravel_multi_index(sub, sw.shape))
-        curves = [(c_axis, c_axis.values[j], ix) for j, ix in zip(picks, idx)]
-    else:
-        c_axis = None
-        curves = [(None, None, np.arange(sw.size))]       # zip: the points in order
-        if sw.mode == "grid":
-            rest = [np.arange(len(xs))] + [np.zeros(len(xs), int) for _ in sw.axes[1:]]
-            curves = [(None, None, np.ravel_multi_index(rest, sw.shape))]
-    xunit, xdiv = _axis_scale(x_axis)
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 6.5), constrained_layout=True)
-    colors = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(curves)))
-    all_bits = []
-    rows_per_curve = []
-    for (_, _, ix) in curves:
-        rows = sw.evaluate(inputs=_inputs_at(sw, ix))
-        rows_per_curve.append(rows)
-        all_bits.append(rows["adc_bits"])
-    finite_bits = np.concatenate([b[np.isfinite(b)] for b in all_bits]) if all_bits else np.array([])
-    top = (finite_bits.max() if finite_bits.size else 16) + 1.5
-    sunit, sdiv = "µV", 1e-6
-    sens_all = np.concatenate([r["sensitivity_v"] for r in rows_per_curve])
-    sens_all = sens_all[np.isfinite(sens_all)]
-    if sens_all.size and sens_all.max() < 1e-6:
-        sunit, sdiv = "nV", 1e-9
-    elif sens_all.size and sens_all.min() >= 1e-3:
-        sunit, sdiv = "mV", 1e-3
-    from matplotlib.lines import Line2D
+        return c_axis, [(c_axis, c_axis.values[j], ix) for j, ix in zip(picks, idx)]
+    curves = [(None, None, np.arange(sw.size))]       # zip: the points in order
+    if sw.mode == "grid":
+        rest = [np.arange(len(xs))] + [np.zeros(len(xs), int) for _ in sw.axes[1:]]
+        curves = [(None, None, np.ravel_multi_index(rest, sw.shape))]
+    return None, curves
+
+
+@dataclass(frozen=True)
+class _PlotData:
+    """The evaluated curves of a sweep plot and their scales.
+
+    Attributes
+    ----------
+    x_axis : SweepAxis
+        The first swept key (the abscissa).
+    xdiv : float
+        Size of the abscissa's display unit (in the key's SI unit).
+    c_axis : SweepAxis or None
+        The key that tells the curves apart (none for one curve).
+    curves : list of tuple
+        ``(axis, value, flat point indices)`` per curve.
+    rows : list of dict
+        The evaluated sweep rows of each curve.
+    colors : numpy.ndarray
+        One RGBA colour per curve.
+    bits : numpy.ndarray
+        The finite ADC bits of all curves. [bits]
+    sens : numpy.ndarray
+        The finite sensitivities of all curves. [V]
+    sunit : str
+        Display unit of the sensitivity (``nV``, ``µV`` or ``mV``).
+    sdiv : float
+        Size of ``sunit``. [V]
+    spec : Spec
+        The sweep's base spec (for the noise reference of level axes).
+    """
+
+    x_axis: object
+    xdiv: float
+    c_axis: object
+    curves: list
+    rows: list
+    colors: object
+    bits: object
+    sens: object
+    sunit: str
+    sdiv: float
+    spec: object
+
+    @classmethod
+    def of(cls, sw, c_axis, curves, cmap) -> "_PlotData":
+        """Evaluate the ``curves`` of sweep ``sw``; colours from the colormap ``cmap``."""
+        import numpy as np
+
+        colors = cmap(np.linspace(0, 0.9, len(curves)))
+        rows = [sw.evaluate(inputs=_inputs_at(sw, ix)) for (_, _, ix) in curves]
+        all_bits = [r["adc_bits"] for r in rows]
+        bits = np.concatenate([b[np.isfinite(b)] for b in all_bits]) if all_bits else np.array([])
+        sens = np.concatenate([r["sensitivity_v"] for r in rows])
+        sens = sens[np.isfinite(sens)]
+        sunit, sdiv = "µV", 1e-6
+        if sens.size and sens.max() < 1e-6:
+            sunit, sdiv = "nV", 1e-9
+        elif sens.size and sens.min() >= 1e-3:
+            sunit, sdiv = "mV", 1e-3
+        x_axis = sw.axes[0]
+        return cls(x_axis=x_axis, xdiv=_axis_scale(x_axis)[1], c_axis=c_axis, curves=curves, rows=rows,
+                   colors=colors, bits=bits, sens=sens, sunit=sunit, sdiv=sdiv, spec=sw.spec)
+
+
+def _draw_curves(ax1, ax2, data, top):
+    """Draw each curve: bits (steps, open circles where not dithered) and sensitivity.
+
+    Infeasible points are a row of ✗ per curve below ``top`` [bits]. Returns
+    ``(any not dithered, any infeasible)``.
+    """
+    import numpy as np
 
     any_undith = any_bad = False
-    for i, ((cax, cval, ix), rows, color) in enumerate(zip(curves, rows_per_curve, colors)):
-        x = np.asarray(rows[x_axis.column]) / xdiv
+    for i, ((cax, cval, _), rows, color) in enumerate(zip(data.curves, data.rows, data.colors)):
+        x = np.asarray(rows[data.x_axis.column]) / data.xdiv
         label = None
         if cax is not None:
             cu, cd = _axis_scale(cax)
@@ -823,55 +1020,72 @@ def plot_sweep(sw, path, fh=None) -> None:
         if undith.any():
             any_undith = True
             ax1.plot(x[undith], bits[undith], "o", mfc="none", color=color, ms=4)
-        ax2.plot(x, rows["sensitivity_v"] / sdiv, color=color, lw=1.6)
+        ax2.plot(x, rows["sensitivity_v"] / data.sdiv, color=color, lw=1.6)
         bad = ~rows["feasible"]
         if bad.any():
             any_bad = True       # one row of markers per curve along the top of the panel
             ax1.plot(x[bad], np.full(bad.sum(), top - 0.35 - 0.3 * i), "x", color=color, ms=3.5, mew=1)
-    top += 0.3 * max(0, len(curves) - 3)
-    all_bad = np.logical_and.reduce([~r["feasible"] for r in rows_per_curve])
+    return any_undith, any_bad
+
+
+def _shade_infeasible(ax1, ax2, data):
+    """Shade, on both panels, the points infeasible for every curve; returns their mask."""
+    import numpy as np
+
+    all_bad = np.logical_and.reduce([~r["feasible"] for r in data.rows])
     if all_bad.any():
-        x = np.asarray(rows_per_curve[0][x_axis.column]) / xdiv
+        x = np.asarray(data.rows[0][data.x_axis.column]) / data.xdiv
         half = np.abs(np.diff(x)).min() / 2 if x.size > 1 else 0.5
         for a in (ax1, ax2):
             for xi in x[all_bad]:
                 a.axvspan(xi - half, xi + half, color="0.88", lw=0, zorder=0)
-    ax1.set_ylim(bottom=max(0, (finite_bits.min() if finite_bits.size else 0) - 1.5), top=top)
+    return all_bad
+
+
+def _label_panels(ax1, ax2, data, top) -> None:
+    """Limits, scales, labels and grids of the bits (``ax1``, up to ``top``) and sensitivity panels."""
+    ax1.set_ylim(bottom=max(0, (data.bits.min() if data.bits.size else 0) - 1.5), top=top)
     ax1.set_ylabel("required ADC resolution [bits]")
     ax1.grid(True, alpha=0.3)
-    sens = sens_all / sdiv
+    sens = data.sens / data.sdiv
     if sens.size and sens.max() > 10 * sens.min():
         ax2.set_yscale("log")
-    ax2.set_ylabel(f"input-stage sensitivity [{sunit} rms, input]")
+    ax2.set_ylabel(f"input-stage sensitivity [{data.sunit} rms, input]")
     ax2.grid(True, which="both", alpha=0.3)
-    ax2.set_xlabel(_axis_label(x_axis, sw.spec))
-    if x_axis.log:
+    ax2.set_xlabel(_axis_label(data.x_axis, data.spec))
+    if data.x_axis.log:
         ax2.set_xscale("log")
+
+
+def _legend(fig, ax1, data, marks) -> None:
+    """The figure's legend: the curves, then the markers in use.
+
+    ``marks`` is ``(any infeasible, any infeasible for every curve, any not dithered)``.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    any_bad, all_bad, any_undith = marks
     handles, labels = ax1.get_legend_handles_labels()
     if any_bad:
         handles.append(Line2D([], [], ls="none", marker="x", color="0.3", ms=4))
         labels.append("infeasible (no ADC meets the target)")
-        if all_bad.any():
+        if all_bad:
             handles.append(plt.Rectangle((0, 0), 1, 1, color="0.88"))
             labels.append("infeasible for every curve")
     if any_undith:
         handles.append(Line2D([], [], ls="none", marker="o", mfc="none", color="0.3", ms=4))
         labels.append("not dithered (check with gyrocalc simulate)")
     if handles:
-        title = _axis_label(c_axis, sw.spec) if c_axis is not None else None
+        title = _axis_label(data.c_axis, data.spec) if data.c_axis is not None else None
         fig.legend(handles, labels, fontsize=8, title=title, title_fontsize=8, loc="outside right upper")
+
+
+def _plot_title(sw, c_axis) -> str:
+    """The plot's title: the sweep file, and in a grid the keys held at their first value."""
     fixed = [a for a in sw.axes[2:]] if c_axis is not None else list(sw.axes[1:])
     note = ", ".join(f"{a.key} = {a.values[0] / _axis_scale(a)[1]:.4g} {_axis_scale(a)[0]}".strip() for a in fixed)
-    title = f"{Path(sw.source).name}: ADC bits and sensitivity" + (f" ({note})" if note and sw.mode == "grid" else "")
-    ax1.set_title(title, fontsize=10)
-    try:
-        save = lambda f: fig.savefig(f, dpi=130, format=Path(path).suffix.lstrip(".").lower())  # noqa: E731
-        if fh is not None:
-            save(fh)
-        else:
-            write_atomic(path, writer=save, binary=True, option="--plot")
-    finally:
-        plt.close(fig)
+    return f"{Path(sw.source).name}: ADC bits and sensitivity" + (f" ({note})" if note and sw.mode == "grid" else "")
 
 
 def _inputs_at(sw, ix):
