@@ -36,6 +36,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from .errormodel import noise_eigen_max, worst_case_angle
+from .stages.converter import adc_sample_noise, ideal_snr_db, lsb, quantisation_noise
 
 __all__ = [
     "ideal_snr_db",
@@ -59,27 +60,6 @@ MAX_PRACTICAL_BITS = 32
 # bits are found by a ceiling of a real number; allow for floating-point round-off so an
 # exactly sufficient resolution is not bumped by one.
 _BITS_EPS = 1e-9
-
-
-def lsb(bits, full_scale_v, enob_loss=0.0):
-    """Step of an N-bit bipolar ADC spanning -FS..+FS: 2 FS / 2^(N - enob_loss). [V]"""
-    bits = np.asarray(bits, dtype=float)
-    return 2.0 * np.asarray(full_scale_v, dtype=float) / np.exp2(bits - enob_loss)
-
-
-def ideal_snr_db(bits):
-    """SNR of an ideal quantiser of ``bits`` bits for a full-scale sine, 6.02 N + 1.76,
-    the datasheet rule (exactly 20 log10(2^N sqrt(3/2)), 0.01 dB more at 15 bits). [dB]"""
-    return 6.02 * bits + 1.76
-
-
-def quantisation_noise(bits, full_scale_v, enob_loss=0.0, samples_per_estimate=1):
-    """Quantisation noise of one envelope estimate, LSB / sqrt(12) / sqrt(M). [V rms]
-
-    Valid when the analog noise dithers the quantiser (n >~ LSB/2); below that the error
-    is a deterministic function of the input (see ``gyrocalc simulate``).
-    """
-    return lsb(bits, full_scale_v, enob_loss) / np.sqrt(12.0 * np.asarray(samples_per_estimate, dtype=float))
 
 
 def _db(x):
@@ -182,22 +162,6 @@ class _ChainArgs:
     adc_snr: np.ndarray
     bd: np.ndarray
     fsr: np.ndarray
-
-
-def adc_sample_noise(bits, full_scale_v, enob_loss, adc_noise_v=0.0, adc_noise_lsb=0.0, adc_snr_db=np.nan):
-    """The ADC's own per-sample noise at a resolution, from whichever datasheet figure is given.
-
-    NaN where a datasheet SNR is better than the ideal quantiser of ``bits`` allows (an
-    ADC of that resolution cannot have it). [V rms]
-    """
-    from .chain import adc_noise_from_snr
-
-    step = lsb(bits, full_scale_v, enob_loss)
-    fixed = np.sqrt(np.asarray(adc_noise_v, dtype=float) ** 2 + (np.asarray(adc_noise_lsb, dtype=float) * step) ** 2)
-    snr = np.asarray(adc_snr_db, dtype=float)
-    with np.errstate(invalid="ignore"):
-        return np.where(np.isfinite(snr), adc_noise_from_snr(np.where(np.isfinite(snr), snr, 0.0),
-                                                              full_scale_v, step), fixed)
 
 
 def _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v, correlation,
