@@ -9,18 +9,28 @@ Each pick-off channel's carrier is sampled, noise is added, the samples go
 through a real N-bit quantiser and are demodulated into envelope estimates
 ``U_hat_1``, ``U_hat_2``; the angle is ``atan2(U_hat_1, U_hat_2)``.  The exact
 statistics of the same chain are in :mod:`gyrocalc.quantiser`.
+
+:func:`simulate_readout` checks its inputs and resolves them into the records of the
+stages of :mod:`gyrocalc.stages` (sensor, front end, converter, demodulator, estimator);
+:func:`_run_chain` then passes every batch down the chain, each stage's ``apply`` in
+turn.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 
-from ._arrays import _check_int, _readonly, _rowdot
-from ._angles import wrap_angle
+from ._arrays import _check_int, _readonly
+from .stages._samples import Buffers, Samples
+from .stages.converter import Converter, Sampling
+from .stages.demodulator import Demodulator
+from .stages.estimator import ErrorStatistics, Estimator
+from .stages.front_end import FrontEnd, Terms
+from .stages.sensor import Sensor
 
 __all__ = ["SimulationResult", "Systematics", "simulate_readout"]
 
@@ -377,12 +387,57 @@ def simulate_readout(
     ``sample_noise_v``, ``adc_noise_v`` and ``systematics`` existed: the same seed
     gives the same numbers bit for bit.
     """
+    sensor = _check_grid(amplitude_v, angles_rad)
+    inputs = _check_inputs(noise_v=noise_v, sample_noise_v=sample_noise_v, correlation=correlation,
+                           channel_noise_ratio=channel_noise_ratio, full_scale_v=full_scale_v,
+                           carrier_phase_rad=carrier_phase_rad, adc_noise_v=adc_noise_v, adc_bits=adc_bits)
+    scheme = _check_scheme(phases, samples_per_estimate, inputs.carrier_phase_rad)
+    run = _Run(_check_int("trials", trials, 2), _check_int("chunk", chunk, 1), seed, progress)
+    _check_memory(scheme.samples_per_estimate)
+    if systematics is not None:
+        systematics, theta, omega0 = _resolve_systematics(systematics, scheme.signal, scheme.samples_per_estimate,
+                                                          scheme.crest_phase)
+    loss = float(enob_loss)
+    if not (0.0 <= loss < inputs.bits and math.isfinite(loss)):
+        raise ValueError("enob_loss must satisfy 0 <= enob_loss < adc_bits")
+    converter = Converter.of(inputs.bits, inputs.full_scale_v, loss, inputs.adc_noise_v)
+    demodulator = scheme.demodulator(converter.lsb_v)
+    front_end = _front_end(inputs, demodulator, converter.lsb_v)
+    chain = _Chain(replace(sensor, carrier_lsb=demodulator.signal_lsb), front_end, converter, demodulator,
+                   Estimator(sensor.alpha))
+    if systematics is not None:
+        chain = _with_systematics(chain, systematics, theta, omega0)
+    return _simulate(chain, run)
+
+
+def _check_grid(amplitude_v, angles_rad) -> Sensor:
+    """The grid of amplitudes [V] x angles [rad], checked 1-D and finite."""
     amps = np.atleast_1d(np.asarray(amplitude_v, dtype=float))
     angs = np.atleast_1d(np.asarray(angles_rad, dtype=float))
     if amps.ndim != 1 or angs.ndim != 1:
         raise ValueError("amplitude_v and angles_rad must be scalars or 1-D")
     if not (np.all(np.isfinite(amps)) and np.all(np.isfinite(angs))):
         raise ValueError("amplitudes and angles must be finite")
+    return Sensor.grid(amps, angs)
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    """:func:`simulate_readout`'s scalar inputs, checked (noises [V], phase [rad], bits)."""
+
+    noise_v: float | None
+    sample_noise_v: float | None
+    correlation: float
+    channel_noise_ratio: float
+    full_scale_v: float
+    carrier_phase_rad: float
+    adc_noise_v: float
+    bits: int
+
+
+def _check_inputs(*, noise_v, sample_noise_v, correlation, channel_noise_ratio, full_scale_v, carrier_phase_rad,
+                  adc_noise_v, adc_bits) -> _Inputs:
+    """The noises, correlation, full scale, carrier phase and bits, checked in this order."""
     if (noise_v is None) == (sample_noise_v is None):
         raise ValueError("give exactly one of noise_v (the estimate's analog noise) and sample_noise_v "
                          "(the per-sample analog noise)")
@@ -406,210 +461,159 @@ def simulate_readout(
     nbits = _check_int("adc_bits", adc_bits, 1)
     if nbits > 52:
         raise ValueError("adc_bits must be <= 52")
+    return _Inputs(noise_v, sample_noise_v, r, ratio, fs, phase, adc_noise_v, nbits)
+
+
+@dataclass(frozen=True)
+class _Scheme:
+    """The demodulation scheme as given: the crest default or phases ``(c, w)``."""
+
+    samples_per_estimate: int
+    carrier_phase_rad: float
+    c: np.ndarray | None = None
+    w: np.ndarray | None = None
+
+    @property
+    def crest_phase(self):
+        """The crest default's carrier phase [rad], None when phases were given."""
+        return self.carrier_phase_rad if self.c is None else None
+
+    @property
+    def signal(self) -> np.ndarray:
+        """c_k, the signal value per unit envelope at each instant [-]."""
+        if self.c is not None:
+            return self.c
+        m_s = self.samples_per_estimate
+        return np.where(np.arange(m_s) % 2 == 0, 1.0, -1.0) * math.cos(self.carrier_phase_rad)
+
+    def demodulator(self, lsb_v) -> Demodulator:
+        """The :class:`~gyrocalc.stages.demodulator.Demodulator` at LSB ``lsb_v`` [V]."""
+        if self.c is None:
+            return Demodulator.crest(self.samples_per_estimate, self.carrier_phase_rad, lsb_v)
+        return Demodulator.of_phases(self.c, self.w, lsb_v)
+
+
+def _check_scheme(phases, samples_per_estimate, carrier_phase_rad) -> _Scheme:
+    """The crest default of M samples, or the given phases (then no carrier phase here)."""
     if phases is None:
         m_s = 1 if samples_per_estimate is None else _check_int("samples_per_estimate", samples_per_estimate, 1)
-    else:
-        if phase != 0.0:
-            raise ValueError("carrier_phase_rad applies to the default crest scheme only: with phases given, "
-                             "the carrier phase is in them (gyrocalc.chain.sine_phases' carrier_phase_rad)")
-        c_k, w_k, m_s = _check_phases(phases, samples_per_estimate)
-    trials = _check_int("trials", trials, 2)
-    chunk = _check_int("chunk", chunk, 1)
+        return _Scheme(m_s, carrier_phase_rad)
+    if carrier_phase_rad != 0.0:
+        raise ValueError("carrier_phase_rad applies to the default crest scheme only: with phases given, "
+                         "the carrier phase is in them (gyrocalc.chain.sine_phases' carrier_phase_rad)")
+    c_k, w_k, m_s = _check_phases(phases, samples_per_estimate)
+    return _Scheme(m_s, carrier_phase_rad, c_k, w_k)
+
+
+def _check_memory(samples_per_estimate) -> None:
+    """SpecError beyond MAX_SIM_SAMPLES_PER_ESTIMATE: the working arrays hold one estimate's samples."""
     from .limits import MAX_SIM_SAMPLES_PER_ESTIMATE
 
+    m_s = samples_per_estimate
     if m_s > MAX_SIM_SAMPLES_PER_ESTIMATE:   # the working arrays hold one estimate's samples
         from .errors import SpecError
 
         raise SpecError(f"simulate holds the samples of one estimate in memory: at most "
                         f"{MAX_SIM_SAMPLES_PER_ESTIMATE:,} (limit MAX_SIM_SAMPLES_PER_ESTIMATE), got {m_s:,}",
                         key="samples_per_estimate", value=m_s)
-    if systematics is not None:
-        c_sig = (np.where(np.arange(m_s) % 2 == 0, 1.0, -1.0) * math.cos(phase)) if phases is None else c_k
-        systematics, theta, omega0 = _resolve_systematics(systematics, c_sig, m_s,
-                                                          phase if phases is None else None)
 
-    loss = float(enob_loss)
-    if not (0.0 <= loss < nbits and math.isfinite(loss)):
-        raise ValueError("enob_loss must satisfy 0 <= enob_loss < adc_bits")
-    # bits lost to non-idealities are simulated as the budget models them: an ideal
-    # quantiser of the effective resolution N - enob_loss over the same full scale
-    levels = 2.0 ** (nbits - loss)
-    lsb = 2.0 * fs / levels
-    cmin = -math.floor(levels / 2.0)
-    cmax = math.ceil(levels / 2.0) - 1.0
-    if phases is None:
-        ref = np.where(np.arange(m_s) % 2 == 0, 1.0, -1.0)  # c_k of the crest scheme
-        # signal samples in LSB units: U_i cos(phase) c_k / LSB
-        sig_ref = ref * (math.cos(phase) / lsb)
-        demod = ref * (lsb / m_s)  # U_hat = sum_k code_k * c_k * LSB / M
-        if noise_v is not None:
-            # noise_v / sqrt(g) with g = 1/M, in the arithmetic of the original crest simulator
-            sn1 = noise_v * math.sqrt(m_s)
-            sn2 = ratio * noise_v * math.sqrt(m_s)
+
+def _front_end(inputs: _Inputs, demodulator: Demodulator, lsb_v) -> FrontEnd:
+    """The front end's per-sample noises: as given, or the estimate's through the noise gain."""
+    if inputs.noise_v is not None:
+        noise = demodulator.sample_noise(inputs.noise_v, inputs.channel_noise_ratio)
     else:
-        sig_ref = c_k / lsb
-        demod = w_k * lsb  # U_hat = sum_k code_k * w_k * LSB
-        if noise_v is not None:
-            sn1 = noise_v / math.sqrt(float(np.dot(w_k, w_k)))  # noise_v / sqrt(noise_gain(phases))
-            sn2 = ratio * sn1
-    if noise_v is None:
-        sn1 = sample_noise_v
-        sn2 = ratio * sample_noise_v
-    c21 = sn2 * r
-    c22 = sn2 * math.sqrt(1.0 - r * r)
-    adc = adc_noise_v / lsb
+        noise = (inputs.sample_noise_v, inputs.channel_noise_ratio * inputs.sample_noise_v)
+    return FrontEnd(noise, inputs.correlation, lsb_v)
 
-    n_amp, n_ang = amps.size, angs.size
-    aa, gg = np.meshgrid(amps, angs, indexing="ij")
-    alpha = gg.reshape(-1)
-    u1 = (aa * np.sin(gg)).reshape(-1)
-    u2 = (aa * np.cos(gg)).reshape(-1)
-    npts = alpha.size
-    total = npts * trials
 
+@dataclass(frozen=True)
+class _Chain:
+    """The stages' records, in the order the samples pass through them."""
+
+    sensor: Sensor
+    front_end: FrontEnd
+    converter: Converter
+    demodulator: Demodulator
+    estimator: Estimator
+
+    @property
+    def stages(self) -> tuple:
+        """The records in :data:`gyrocalc.stages.CHAIN` order."""
+        return (self.sensor, self.front_end, self.converter, self.demodulator, self.estimator)
+
+
+def _with_systematics(chain: _Chain, sy: Systematics, theta, omega0) -> _Chain:
+    """The chain with each systematic term in its stage: the quadrature wave in the sensor,
+    gain mismatch and offsets in the front end, skew, jitter and INL in the converter."""
+    lsb = chain.converter.lsb_v
+    c_lsb = chain.demodulator.signal / lsb
+    skew = omega0 * float(sy.skew_s) if sy.skew_s else 0.0
+    phase_rad = (float(sy.phase_error_rad) + skew, float(sy.phase_error_rad))
+    jit = float(sy.aperture_jitter_s) * omega0 if sy.aperture_jitter_s else 0.0  # [rad rms]
+    sampling = Sampling.of(theta, signal_lsb=c_lsb, lsb_v=lsb, phase_rad=phase_rad, jitter_rad=jit)
+    (o1, o2), (d1, d2) = (float(v) for v in sy.offset_v), (float(v) for v in sy.dc_offset_v)
+    terms = Terms(float(sy.gain_mismatch), (o1 * c_lsb, o2 * c_lsb), (d1 / lsb, d2 / lsb))
+    return replace(chain, sensor=replace(chain.sensor, carrier_lsb=None, quadrature=float(sy.quadrature)),
+                   front_end=replace(chain.front_end, terms=terms),
+                   converter=replace(chain.converter, inl_lsb=float(sy.inl_c3) * lsb * lsb, sampling=sampling))
+
+
+@dataclass(frozen=True)
+class _Run:
+    """How the simulation runs: trials per point, samples per batch, seed, progress callback."""
+
+    trials: int
+    chunk: int
+    seed: object
+    progress: Callable[[int, int], object] | None
+
+
+def _batches(points, trials, samples_per_estimate, chunk):
+    """``(points, trials)`` per batch: whole points while a point's trials fit in ``chunk``
+    samples per channel, else one point's trials in parts."""
+    m_s = samples_per_estimate
     if trials * m_s <= chunk:
-        tb = trials
-        gb = max(1, min(npts, chunk // (trials * m_s)))
-    else:
-        tb = max(1, chunk // m_s)
-        gb = 1
-    cap = gb * tb * m_s
-    z1b = np.empty(cap)
-    z2b = np.empty(cap)
-    wb = np.empty(cap)
-    maskb = np.empty(cap, dtype=bool)
-    rng = np.random.default_rng(seed)
-    if systematics is not None:
-        sy = systematics
-        jit = float(sy.aperture_jitter_s) * omega0 if sy.aperture_jitter_s else 0.0  # [rad rms]
-        jb = np.empty(cap) if jit else None
-        inl = float(sy.inl_c3) * lsb * lsb  # the cubic in LSB units: z + c3 LSB^2 z^3
-        c_lsb = c_sig / lsb
-        if theta is not None:
-            b1 = float(sy.phase_error_rad) + (omega0 * float(sy.skew_s) if sy.skew_s else 0.0)
-            b2 = float(sy.phase_error_rad)
-            ts1, tc1 = np.sin(theta + b1) / lsb, np.cos(theta + b1) / lsb
-            ts2, tc2 = np.sin(theta + b2) / lsb, np.cos(theta + b2) / lsb
-        else:  # gain, offsets and INL only: the signal values c_k suffice
-            ts1 = ts2 = np.zeros(m_s)
-            tc1 = tc2 = c_lsb
-        g1 = 1.0 + float(sy.gain_mismatch)
-        q = float(sy.quadrature)
-        (o1, o2), (d1, d2) = (float(v) for v in sy.offset_v), (float(v) for v in sy.dc_offset_v)
+        return max(1, min(points, chunk // (trials * m_s))), trials
+    return 1, max(1, chunk // m_s)
 
-    acc_n = np.zeros(npts)
-    acc_mean = np.zeros(npts)
-    acc_m2 = np.zeros(npts)
-    acc_e2 = np.zeros(npts)          # sums of e^2 and e^4 for the RMS and its standard error
-    acc_e4 = np.zeros(npts)
-    est_mean = np.zeros((2, npts))   # the envelope estimates' mean and sum of squared deviations
-    est_m2 = np.zeros((2, npts))
-    clipped = 0
-    done = 0
+
+def _run_chain(chain: _Chain, samples: Samples, rng) -> None:
+    """One batch down the chain: sensor -> front end -> converter -> demodulator -> estimator."""
+    for stage in chain.stages:
+        stage.apply(samples, rng)
+
+
+def _simulate(chain: _Chain, run: _Run) -> SimulationResult:
+    """Every batch of the grid's points x trials through the chain, and the statistics."""
+    m_s = chain.demodulator.samples_per_estimate
+    npts, trials = chain.sensor.points, run.trials
+    gb, tb = _batches(npts, trials, m_s, run.chunk)
+    sampling = chain.converter.sampling
+    buffers = Buffers(gb * tb * m_s, jitter=sampling is not None and bool(sampling.jitter_rad))
+    rng = np.random.default_rng(run.seed)
+    stats = ErrorStatistics(npts)
+    clipped = done = 0
     for p0 in range(0, npts, gb):
         rows = slice(p0, min(npts, p0 + gb))
-        g = rows.stop - rows.start
         t0 = 0
         while t0 < trials:
             m = min(tb, trials - t0)
-            size = g * m * m_s
-            z1 = z1b[:size].reshape(g, m, m_s)
-            z2 = z2b[:size].reshape(g, m, m_s)
-            w = wb[:size].reshape(g, m, m_s)
-            mask = maskb[:size].reshape(g, m, m_s)
-            rng.standard_normal(out=z1)
-            rng.standard_normal(out=z2)
-            # analog noise in LSB units, correlated r between channels
-            z2 *= c22 / lsb
-            np.multiply(z1, c21 / lsb, out=w)
-            z2 += w
-            z1 *= sn1 / lsb
-            if systematics is None:
-                z1 += (u1[rows][:, None] * sig_ref)[:, None, :]
-                z2 += (u2[rows][:, None] * sig_ref)[:, None, :]
-            if adc > 0.0:
-                # ADC noise, independent between the channels and the samples
-                for z in (z1, z2):
-                    rng.standard_normal(out=w)
-                    w *= adc
-                    z += w
-            if systematics is not None:
-                uu1, uu2 = u1[rows][:, None], u2[rows][:, None]   # (g, 1)
-                # quadrature wave Q1 = q U2, Q2 = -q U1; coherent and DC offsets [LSB]
-                z2 += (uu2 * tc2 - q * uu1 * ts2 + o2 * c_lsb + d2 / lsb)[:, None, :]
-                if jit:
-                    j = jb[:size].reshape(g, m, m_s)
-                    rng.standard_normal(out=j)
-                    j *= jit
-                    # channel 1 at theta_k + b1 + omega0 j_k: rotate the (cos, sin) pair by j
-                    cj, sj = np.cos(j), np.sin(j)
-                    a_cos = (g1 * uu1)[:, None, :] * tc1 + (g1 * q * uu2)[:, None, :] * ts1   # x at j = 0
-                    a_sin = (g1 * q * uu2)[:, None, :] * tc1 - (g1 * uu1)[:, None, :] * ts1   # its d/dj
-                    z1 += a_cos * cj + a_sin * sj
-                    z1 += (o1 * c_lsb + d1 / lsb)[None, None, :]
-                else:
-                    z1 += (g1 * (uu1 * tc1 + q * uu2 * ts1) + o1 * c_lsb + d1 / lsb)[:, None, :]
-                if inl:
-                    for z in (z1, z2):
-                        np.multiply(z, z, out=w)
-                        w *= z
-                        w *= inl
-                        z += w
-            est = []
-            for z in (z1, z2):
-                np.rint(z, out=z)
-                np.greater(z, cmax, out=mask)
-                clipped += int(np.count_nonzero(mask))
-                np.less(z, cmin, out=mask)
-                clipped += int(np.count_nonzero(mask))
-                np.clip(z, cmin, cmax, out=z)
-                est.append(_rowdot(z, demod))  # (g, m): U_hat_i [V]
-            e = np.arctan2(est[0], est[1])
-            e -= alpha[rows][:, None]
-            e = wrap_angle(e)
-            e2 = e * e
-            acc_e2[rows] += e2.sum(axis=1)
-            acc_e4[rows] += np.einsum("ij,ij->i", e2, e2)
-            n_old = acc_n[rows]
-            n_new = n_old + m
-            for i, u_hat in enumerate(est):
-                mean = u_hat.mean(axis=1)
-                d = u_hat - mean[:, None]
-                delta = mean - est_mean[i, rows]
-                est_mean[i, rows] += delta * (m / n_new)
-                est_m2[i, rows] += np.einsum("ij,ij->i", d, d) + delta * delta * (n_old * m / n_new)
-            mean = e.mean(axis=1)
-            d = e - mean[:, None]
-            m2 = np.einsum("ij,ij->i", d, d)
-            delta = mean - acc_mean[rows]
-            acc_mean[rows] += delta * (m / n_new)
-            acc_m2[rows] += m2 + delta * delta * (n_old * m / n_new)
-            acc_n[rows] = n_new
+            samples = buffers.batch(rows, m, m_s)
+            _run_chain(chain, samples, rng)
+            stats.add(samples)
+            clipped += samples.clipped
             t0 += m
-            done += g * m
-            if progress is not None:
-                progress(done, total)
+            done += (rows.stop - rows.start) * m
+            if run.progress is not None:
+                run.progress(done, npts * trials)
+    return _result(chain.sensor, stats, clipped / (2.0 * npts * trials * m_s), trials)
 
-    std = np.sqrt(acc_m2 / (acc_n - 1.0))
-    ms = acc_e2 / acc_n
-    rms = np.sqrt(ms)
-    # the standard error of a mean of e^2, carried to its square root
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rms_se = np.where(rms > 0, np.sqrt(np.maximum(acc_e4 / acc_n - ms * ms, 0.0) / (acc_n - 1.0)) / (2.0 * rms),
-                          0.0)
-    shape = (n_amp, n_ang)
-    rms2 = rms.reshape(shape)
-    return SimulationResult(
-        amplitude_v=_readonly(amps),
-        angle_rad=_readonly(angs),
-        mean_rad=_readonly(acc_mean.reshape(shape)),
-        std_rad=_readonly(std.reshape(shape)),
-        rms_rad=_readonly(rms2),
-        rms_se_rad=_readonly(rms_se.reshape(shape)),
-        worst_rms_rad=float(rms2.max()),
-        rms_over_angles_rad=_readonly(np.sqrt(np.mean(rms2 * rms2, axis=1))),
-        clipped_fraction=clipped / (2.0 * npts * trials * m_s),
-        trials=trials,
-        est_mean_v=_readonly(est_mean.reshape((2,) + shape)),
-        est_var_v=_readonly((est_m2 / (acc_n - 1.0)).reshape((2,) + shape)),
-    )
+
+def _result(sensor: Sensor, stats: ErrorStatistics, clipped_fraction, trials) -> SimulationResult:
+    """The :class:`SimulationResult` of the accumulated statistics (arrays read-only)."""
+    summary = stats.summary(sensor.shape)
+    worst = summary.pop("worst_rms_rad")
+    return SimulationResult(amplitude_v=_readonly(sensor.amplitude_v), angle_rad=_readonly(sensor.angle_rad),
+                            worst_rms_rad=worst, clipped_fraction=clipped_fraction, trials=trials,
+                            **{k: _readonly(v) for k, v in summary.items()})
