@@ -84,7 +84,7 @@ class Systematics:
         for the default crest scheme it must be 2 f0 (or is implied). [Hz]
     carrier_phase_rad : float
         phi of the sine scheme's phases (the ``carrier_phase_rad`` given to
-        :func:`gyrocalc.chain.sine_phases`); the crest default takes
+        :func:`gyrocalc.stages.demodulator.sine_phases`); the crest default takes
         ``simulate_readout``'s own ``carrier_phase_rad``. [rad]
     """
 
@@ -208,7 +208,7 @@ def _check_phases(phases, samples_per_estimate):
     try:
         c, w = phases
     except (TypeError, ValueError):
-        raise ValueError("phases must be a pair (c, w) of 1-D arrays, as gyrocalc.chain returns") from None
+        raise ValueError("phases must be a pair (c, w) of 1-D arrays, as gyrocalc.stages.demodulator returns") from None
     c = np.asarray(c, dtype=float)
     w = np.asarray(w, dtype=float)
     if c.ndim != 1 or c.shape != w.shape or c.size == 0:
@@ -263,7 +263,7 @@ def simulate_readout(
         Analog noise standard deviation on the channel-1 envelope *estimate*
         (after demodulating the ``M`` samples), the tool's noise floor [V].
         The per-sample noise is ``noise_v / sqrt(g)`` with the noise gain
-        ``g = sum_k w_k^2`` (:func:`gyrocalc.chain.noise_gain`): ``noise_v sqrt(M)``
+        ``g = sum_k w_k^2`` (:func:`gyrocalc.stages.demodulator.noise_gain`): ``noise_v sqrt(M)``
         for the crest scheme.  Give exactly one of ``noise_v`` and
         ``sample_noise_v``.
     correlation : float
@@ -292,10 +292,10 @@ def simulate_readout(
         samples by ``cos(carrier_phase_rad)`` (equal on both channels, so it
         only lowers the SNR); 0 is the modelled crest sampling.  With
         ``phases`` given the carrier phase is already in them (the
-        ``carrier_phase_rad`` of :func:`gyrocalc.chain.sine_phases`), and a
+        ``carrier_phase_rad`` of :func:`gyrocalc.stages.demodulator.sine_phases`), and a
         non-zero value here is an error.
     phases : (c, w), optional
-        The demodulation scheme from :mod:`gyrocalc.chain`: the signal value
+        The demodulation scheme from :mod:`gyrocalc.stages.demodulator`: the signal value
         ``c_k`` per unit envelope at each of the M sampling instants and the
         demodulation weight ``w_k`` [1].  Default ``crest_phases(M)``.
     sample_noise_v : float, optional
@@ -343,7 +343,7 @@ def simulate_readout(
     ``cos(carrier_phase_rad)``) and ``w_k = c_k / M``: the quantisation noise of
     the estimate is ``LSB / sqrt(12) / sqrt(M)`` when the noise dithers the
     quantiser -- the tool's budget model.  The sine scheme
-    (:func:`gyrocalc.chain.sine_phases`, any ``f0 / f_s``, coherent or not)
+    (:func:`gyrocalc.stages.demodulator.sine_phases`, any ``f0 / f_s``, coherent or not)
     demodulates with the carrier reference, ``c_k = cos(2 pi f0 k / f_s + phi)``,
     ``w_k = c_k / sum c^2``; over whole carrier periods its noise gain is ``2 / M``,
     which doubles the quantisation (and per-sample noise) variance of the
@@ -500,7 +500,7 @@ def _check_scheme(phases, samples_per_estimate, carrier_phase_rad) -> _Scheme:
         return _Scheme(m_s, carrier_phase_rad)
     if carrier_phase_rad != 0.0:
         raise ValueError("carrier_phase_rad applies to the default crest scheme only: with phases given, "
-                         "the carrier phase is in them (gyrocalc.chain.sine_phases' carrier_phase_rad)")
+                         "the carrier phase is in them (gyrocalc.stages.demodulator.sine_phases' carrier_phase_rad)")
     c_k, w_k, m_s = _check_phases(phases, samples_per_estimate)
     return _Scheme(m_s, carrier_phase_rad, c_k, w_k)
 

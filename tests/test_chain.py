@@ -9,21 +9,19 @@ import math
 import numpy as np
 import pytest
 
-from gyrocalc.budget import adc_sample_noise, budget_arrays, solve, spec_arrays
-from gyrocalc.chain import (
-    adc_noise_from_density,
-    adc_noise_from_snr,
-    crest_phases,
-    noise_gain,
-    nsd_of_noise,
-    resolve_timing,
-    sine_phases,
-    snr_of_noise,
-)
+from gyrocalc.budget import budget_arrays, solve, spec_arrays
 from gyrocalc.errors import SpecError
 from gyrocalc.quantiser import phases_bound_nodes, scan_worst_angle, worst_case_rms
 from gyrocalc.readout import simulate_readout
 from gyrocalc.spec import validate_spec
+from gyrocalc.stages.converter import (
+    adc_noise_from_density,
+    adc_noise_from_snr,
+    adc_sample_noise,
+    nsd_of_noise,
+    snr_of_noise,
+)
+from gyrocalc.stages.demodulator import crest_phases, noise_gain, resolve_timing, sine_phases
 
 # the worked example: e_n = 20 nV/sqrt(Hz) at the input, gain 10, B = 100 Hz,
 # f_s = 192 kHz, f0 = 6 kHz, amplitudes 20..200 mV at the pick-off (0.2..2 V at the ADC)

@@ -86,8 +86,8 @@ def test_montecarlo_reexports_the_simulator():
 # ---------------------------------------------------------------------------------------
 # The API: which noise, which scheme
 
-from gyrocalc.chain import crest_phases, noise_gain, sine_phases  # noqa: E402
 from gyrocalc.quantiser import angle_error_quantised, estimate_moments, quantiser_levels  # noqa: E402
+from gyrocalc.stages.demodulator import crest_phases, noise_gain, sine_phases  # noqa: E402
 
 FS = 2.5  # bipolar full scale [V]
 
