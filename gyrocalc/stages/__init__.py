@@ -16,7 +16,7 @@ its analytic contribution
     Plain vectorised functions of the stage's figures, what the budget adds up: the
     per-sample noise of a density (front end), the LSB, the quantisation noise and the
     converter's own noise from its datasheet figures (converter), the sample phases, the
-    noise gain and the timing (demodulator), the angle's error model (estimator, from
+    noise gain and the timing (demodulator), the angle's error model (estimator, in
     :mod:`gyrocalc.errormodel`).
 its sample-by-sample behaviour
     ``record.apply(samples, rng)``: acts in place on one batch's

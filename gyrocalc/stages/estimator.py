@@ -7,7 +7,9 @@ Analytic face: the error model of the angle from the envelope estimates' moments
 worst case over the angle, the bias and the exact projected-normal statistics):
 :func:`~gyrocalc.errormodel.linear_variance`,
 :func:`~gyrocalc.errormodel.worst_case_variance`,
-:func:`~gyrocalc.errormodel.angle_error`.
+:func:`~gyrocalc.errormodel.angle_error`. They stay there and are not imported here:
+``errormodel``'s Monte Carlo method reaches this module through ``montecarlo`` and
+``readout``, so an import would close a circle.
 
 Sample by sample (:meth:`Estimator.apply`): the wrapped error ``wrap(alpha_hat - alpha)``
 in ``(-pi, pi]`` of every estimate; :class:`ErrorStatistics` accumulates them per grid
@@ -25,9 +27,8 @@ from typing import ClassVar
 import numpy as np
 
 from .._angles import wrap_angle
-from ..errormodel import angle_error, linear_variance, worst_case_variance
 
-__all__ = ["SECTION", "angle_error", "linear_variance", "worst_case_variance", "Estimator", "ErrorStatistics"]
+__all__ = ["SECTION", "Estimator", "ErrorStatistics"]
 
 #: the spec section this stage answers to
 SECTION = "target"
