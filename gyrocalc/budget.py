@@ -36,6 +36,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from .errormodel import noise_eigen_max, worst_case_angle
+from .search import MAX_BITS, fewest_bits, root_between, root_log
 
 __all__ = [
     "ideal_snr_db",
@@ -87,13 +88,10 @@ def _db(x):
         return 20.0 * np.log10(x)
 
 
-def budget_arrays(*, sigma_target_rad, amplitude_min_v, amplitude_max_v=None, noise_floor_db, reference_v,
-                  correlation, channel_noise_ratio=1.0, full_scale_v, enob_loss=0.0,
-                  samples_per_estimate=1, gain=1.0, bandwidth_hz=np.nan, level_k=1.0,
-                  reference_scales_with_amplitude=False, dither_search=True, table=False,
-                  noise_gain=None, frequency_ratio=np.nan, carrier_phase_rad=0.0, adc_noise_v=0.0,
-                  adc_noise_lsb=0.0, adc_snr_db=np.nan, density_bandwidth_hz=np.nan, sample_rate_hz=np.nan):
+def budget_arrays(*, dither_search=True, table=False, **point):
     """Solve the budget for arrays of design points (all arguments broadcast).
+
+    A keyword front of :func:`budget` over :func:`gyrocalc.point.design_point`.
 
     Parameters
     ----------
@@ -151,37 +149,289 @@ def budget_arrays(*, sigma_target_rad, amplitude_min_v, amplitude_max_v=None, no
     Returns
     -------
     dict of ndarray
+        As :func:`budget`.
+    """
+    from .point import design_point
+
+    with np.errstate(all="ignore"):
+        return budget(design_point(**point), dither_search=dither_search, table=table)
+
+
+def budget(point, *, dither_search=True, table=False) -> dict:
+    """Solve the budget at a resolved design point (:class:`gyrocalc.point.DesignPoint`).
+
+    The classical inversion of (13) first (:func:`_classical`), then the exact search
+    from it (:func:`gyrocalc.search.exact`, asking :class:`QuantiserErrors`), then the
+    figures of each point (:func:`_columns`).
+
+    Parameters
+    ----------
+    point : gyrocalc.point.DesignPoint
+        The design points (arrays that broadcast).
+    dither_search, table : bool
+        As :func:`budget_arrays`.
+
+    Returns
+    -------
+    dict of ndarray
         The :data:`CASE_KEYS` columns plus ``allowed_noise_v``, ``noise_floor_limit_db``
         and ``adc_bits_noiseless_front_end``; ``adc_bits`` and the quantities that
         depend on it are NaN where infeasible.
     """
+    from .search import Problem, exact
+
     # extreme but valid inputs (a 1e300 V full scale) may overflow to inf: such results
     # come out as "no finite answer" (None in JSON), never as a warning
     with np.errstate(all="ignore"):
-        if noise_gain is None:
-            noise_gain = 1.0 / np.asarray(samples_per_estimate, dtype=float)
-        chain = _ChainArgs(np.asarray(noise_gain, dtype=float), np.asarray(frequency_ratio, dtype=float),
-                           np.asarray(carrier_phase_rad, dtype=float), np.asarray(adc_noise_v, dtype=float),
-                           np.asarray(adc_noise_lsb, dtype=float), np.asarray(adc_snr_db, dtype=float),
-                           np.asarray(density_bandwidth_hz, dtype=float), np.asarray(sample_rate_hz, dtype=float))
-        return _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v,
-                              correlation,
-                              channel_noise_ratio, full_scale_v, enob_loss, samples_per_estimate, gain,
-                              bandwidth_hz, level_k, reference_scales_with_amplitude, dither_search, table, chain)
+        cl = _classical(point)
+        shape = point.shape
+        flat = lambda x: np.ravel(np.broadcast_to(x, shape))  # noqa: E731
+        problem = Problem(QuantiserErrors.of(point, cl.lam_r, shape, table), flat(point.target.sigma_rad),
+                          flat(cl.noise), flat(cl.bits), flat(cl.bits_noiseless), flat(cl.feasible))
+        ex = {k: v.reshape(shape) for k, v in exact(problem, dither_search).items()}
+        return _columns(point, cl, ex)
 
 
 @dataclass(frozen=True)
-class _ChainArgs:
-    """The read-out chain's arrays that the budget needs beside the simple form's."""
+class _Classical:
+    """The classical budget of a design point: the LSB/sqrt(12) model's inversion of (13).
 
-    g: np.ndarray
+    Attributes
+    ----------
+    lam_r : ndarray
+        lambda_max(R) of the analog noise's correlation matrix. [-]
+    budget : ndarray
+        B = sigma* G A_min, the allowed sqrt(lambda_max(S)). [V]
+    allowed : ndarray
+        B / sqrt(lambda_R): all noise correlated r. [V]
+    noise : ndarray
+        Analog noise n of the estimate at the ADC. [V]
+    q_room2 : ndarray
+        B^2 - n^2 lambda_R, room left for the independent noise. [V^2]
+    snr_total, fixed2 : ndarray
+        The datasheet SNR's total noise per sample [V] and the ADC's own noise per estimate squared [V^2].
+    feasible_fe, feasible : ndarray of bool
+        Some ADC would do; this ADC's own noise leaves room.
+    bits, bits_noiseless : ndarray
+        The classical bits with the design's noise and with a noiseless front end. [bit]
+    """
+
+    lam_r: np.ndarray
+    budget: np.ndarray
+    allowed: np.ndarray
+    noise: np.ndarray
+    q_room2: np.ndarray
+    snr_total: np.ndarray
+    fixed2: np.ndarray
+    feasible_fe: np.ndarray
+    feasible: np.ndarray
+    bits: np.ndarray
+    bits_noiseless: np.ndarray
+
+
+def _bits_for(q_max, fs, loss, g_n, kk):
+    """Smallest integer N with q(N) <= q_max; q(N) = 2 FS 2^-(N - loss) sqrt(g kk). [bit]
+
+    ``kk`` is 1/12 plus the transition noise's share (LSB^2 units).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = loss + np.log2(2.0 * fs * np.sqrt(kk * g_n) / q_max)
+    n_min = np.floor(loss) + 1.0
+    return np.maximum(np.ceil(x - _BITS_EPS), n_min)
+
+
+def _classical(point) -> _Classical:
+    """The classical inversion at a design point (:class:`_Classical`)."""
+    ch, cv = point.channels, point.converter
+    g_n = point.sampling.noise_gain                 # noise gain sum w_k^2 (1/M crest)
+    fs, loss = cv.full_scale_v, cv.enob_loss
+    snr_given = np.isfinite(cv.snr_db)
+    lam_r = ch.eigen_max                            # lambda_max(R), R = [[1, rc], [rc, c^2]]
+    budget = point.target.sigma_rad * ch.amplitude_min_adc_v   # B: allowed sqrt(lambda_max(S)) [V]
+    allowed = budget / np.sqrt(lam_r)               # sigma_tot*: all noise correlated r
+    noise = ch.noise_v                              # analog noise n at the ADC [V]
+    q_room2 = budget * budget - noise * noise * lam_r   # room left for the independent noise
+    # the ADC's own noise, per estimate: fixed (density) or, with an SNR, quantisation
+    # and ADC noise together (the SNR's total)
+    snr_total = np.where(snr_given, fs / np.sqrt(2.0) * 10.0 ** (-np.where(snr_given, cv.snr_db, 0.0) / 20.0),
+                         0.0)
+    fixed2 = g_n * np.where(snr_given, snr_total * snr_total, cv.noise_v * cv.noise_v)
+    feasible = q_room2 - fixed2 > 0.0               # this ADC's noise leaves room
+    # with an SNR, the smallest N whose ideal quantiser is within that SNR's total
+    k2 = 1.0 / 12.0 + cv.noise_lsb ** 2
+    with np.errstate(invalid="ignore"):
+        q_max = np.sqrt(np.where(feasible, q_room2 - fixed2, np.nan))
+        bits_snr = _bits_for(np.sqrt(g_n) * snr_total, fs, loss, g_n, 1.0 / 12.0)
+    bits = np.where(snr_given, np.where(feasible, bits_snr, np.nan), _bits_for(q_max, fs, loss, g_n, k2))
+    noiseless_room = np.where(fixed2 > 0, np.sqrt(np.maximum(budget * budget - fixed2, 0.0)), budget)
+    bits_noiseless = np.where(snr_given, np.where(budget ** 2 > fixed2, bits_snr, np.nan),
+                              _bits_for(noiseless_room, fs, loss, g_n, k2))
+    return _Classical(lam_r, budget, allowed, noise, q_room2, snr_total, fixed2, q_room2 > 0.0, feasible, bits,
+                      bits_noiseless)
+
+
+@dataclass(frozen=True)
+class QuantiserErrors:
+    """The real quantiser's exact worst case as the error model of :mod:`gyrocalc.search`.
+
+    Flat arrays, one entry per design point, referred to the ADC input; the methods are
+    the face the searches ask (see :mod:`gyrocalc.search`).
+    """
+
+    a_min: np.ndarray
+    a_max: np.ndarray
+    c: np.ndarray
+    r: np.ndarray
+    fs: np.ndarray
+    loss: np.ndarray
+    m: np.ndarray
+    lam_r: np.ndarray
+    noise_gain: np.ndarray
     ratio: np.ndarray
     phase: np.ndarray
     adc_v: np.ndarray
     adc_lsb: np.ndarray
     adc_snr: np.ndarray
-    bd: np.ndarray
-    fsr: np.ndarray
+    table: bool = False
+
+    @classmethod
+    def of(cls, point, lam_r, shape, table=False) -> "QuantiserErrors":
+        """The model of a :class:`~gyrocalc.point.DesignPoint` over ``shape``, flattened."""
+        ch, sa, cv = point.channels, point.sampling, point.converter
+        cols = (ch.amplitude_min_adc_v, ch.amplitude_max_adc_v, ch.noise_ratio, ch.correlation, cv.full_scale_v,
+                cv.enob_loss, sa.samples_per_estimate, lam_r, sa.noise_gain, sa.frequency_ratio,
+                sa.carrier_phase_rad, cv.noise_v, cv.noise_lsb, cv.snr_db)
+        return cls(*(np.ravel(np.broadcast_to(x, shape)) for x in cols), table=table)
+
+    def design_rows(self) -> tuple:
+        """The columns that identify a design apart from its noise (and target)."""
+        return self.a_min, self.a_max, self.c, self.r, self.fs, self.loss, self.m
+
+    def lsb(self, bits, i, scale=1.0):
+        """``scale`` times the step of the points ``i`` at ``bits``. [V]"""
+        return scale * 2.0 * self.fs[i] / np.exp2(bits - self.loss[i])
+
+    def own_noise(self, bits, i):
+        """The ADC's own per-sample noise at ``bits`` (NaN: no such ADC). [V rms]"""
+        return adc_sample_noise(bits, self.fs[i], self.loss[i], self.adc_v[i], self.adc_lsb[i], self.adc_snr[i])
+
+    def independent_noise(self, bits, i):
+        """Independent noise of an estimate: quantisation plus the ADC's own. [V]"""
+        step = self.lsb(bits, i)
+        own = self.own_noise(bits, i)
+        return np.sqrt(self.noise_gain[i] * (step * step / 12.0 + own * own))
+
+    def classical_error(self, i, noise, q):
+        """The classical worst case (13) with independent noise ``q``. [rad]"""
+        return np.sqrt(q * q + noise * noise * self.lam_r[i]) / self.a_min[i]
+
+    def classical_noise(self, i, target, q):
+        """The classical inverse: the analog noise that gives ``target`` with ``q``. [V]"""
+        return np.sqrt(np.maximum((target * self.a_min[i]) ** 2 - q * q, 0.0) / self.lam_r[i])
+
+    def exactly_classical(self, j, noise, bits, dither):
+        """Where the per-sample noise with ``dither`` makes the classical moments exact."""
+        from .quantiser import is_classical
+
+        step = self.lsb(bits, j)
+        sp = noise / np.sqrt(self.noise_gain[j]) / step
+        s1, s2 = np.hypot(sp, dither / step), np.hypot(self.c[j] * sp, dither / step)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = np.where((s1 > 0) & (s2 > 0), self.r[j] * self.c[j] * sp * sp / (s1 * s2), 0.0)
+        return is_classical(s1, s2, rho)
+
+    def error(self, i, noise, bits, dither=0.0, *, coarse=False, adc=True):
+        """Exact worst-case 1-sigma RMS error of the points ``i`` (inf: no such ADC). [rad]
+
+        ``noise`` and ``bits`` may be 2-D (points, candidates); ``adc`` adds the ADC's
+        own noise (a dither, independent per channel, at these bits) to ``dither``.
+        """
+        from .quantiser import Readout, worst_case
+
+        ix = (slice(None),) + (None,) * (np.ndim(noise) - 1) if np.ndim(noise) > 1 else slice(None)
+        sel = lambda x: x[i][ix]  # noqa: E731
+        impossible = False
+        if adc:
+            own = adc_sample_noise(bits, sel(self.fs), sel(self.loss), sel(self.adc_v), sel(self.adc_lsb),
+                                   sel(self.adc_snr))
+            # an SNR better than the resolution allows: that ADC does not exist
+            impossible = np.isnan(own) & np.isfinite(bits)
+            dither = np.sqrt(np.asarray(dither, dtype=float) ** 2 + np.nan_to_num(own) ** 2)
+        readout = Readout(sel(self.a_min), sel(self.a_max), noise, sel(self.r), sel(self.c), bits, sel(self.fs),
+                          sel(self.loss), sel(self.m), dither, sel(self.ratio), sel(self.phase))
+        # with the table every evaluation is cheap: no quick screening needed
+        e = worst_case(readout, table=self.table, coarse=coarse and not self.table)
+        return np.where(impossible, np.inf, e)
+
+
+def _columns(point, cl: _Classical, ex: dict) -> dict:
+    """The output columns of :func:`budget` from the classical budget and the exact search."""
+    from .chain import nsd_of_noise, snr_of_noise
+
+    ch, sa, cv, t = point.channels, point.sampling, point.converter, point.target
+    fs, loss, g_n, noise, lam_r = cv.full_scale_v, cv.enob_loss, sa.noise_gain, cl.noise, cl.lam_r
+    m_eff = 1.0 / g_n
+    bits = ex["bits"]
+    # the real quantiser may miss the target at any resolution (a clipping read-out)
+    feasible = cl.feasible & np.isfinite(bits)
+    q = 2.0 * fs / np.exp2(bits - loss) * np.sqrt(g_n / 12.0)
+    adc_now = adc_sample_noise(bits, fs, loss, cv.noise_v, cv.noise_lsb, cv.snr_db)
+    achieved = ex["achieved"]
+    ref = ch.reference_v
+    limit_db = _db(cl.allowed / ref)
+    with np.errstate(invalid="ignore"):
+        limit_adc_db = _db(np.sqrt(np.maximum(cl.budget * cl.budget - cl.fixed2, 0.0) / lam_r) / ref)
+    required_db = np.where(feasible, _db(ex["n_max"] / ref), np.where(cl.feasible_fe, limit_adc_db, limit_db))
+    sens = ex["n_max"] / ch.gain
+    dens_bw = np.where(np.isfinite(sa.density_bandwidth_hz), sa.density_bandwidth_hz, sa.bandwidth_hz)
+    # the largest ADC noise per sample (beside the quantisation) that still meets the
+    # target with these bits and this analog noise
+    step = lsb(bits, fs, loss)
+    adc_allowed = ex["adc_allowed"]
+    # where the front end alone leaves no room: the SNR any ADC would need
+    with np.errstate(invalid="ignore", divide="ignore"):
+        total_allowed = np.sqrt(np.maximum(cl.q_room2, 0.0) / g_n)
+        snr_required = np.where(feasible, snr_of_noise(adc_allowed, step, fs),
+                                np.where(cl.feasible_fe, 20.0 * np.log10(fs / np.sqrt(2.0) / total_allowed), np.nan))
+    a_needed = np.where(ch.reference_scales_with_amplitude, np.nan,
+                        noise * np.sqrt(lam_r) / (t.sigma_rad * ch.gain))
+    return {
+        "noise_floor_db": ch.noise_floor_db,
+        "noise_v": noise,
+        "feasible": feasible,
+        "adc_bits": bits,
+        # NaN where no bits meet the target (the classical count may exist: a clipping read-out)
+        "adc_bits_classical": np.where(feasible, cl.bits, np.nan),
+        "ideal_snr_db": np.round(ideal_snr_db(bits), 2),
+        "lsb_v": step,
+        "quantisation_noise_v": q,
+        "sensitivity_v": sens,
+        "sensitivity_v_per_sqrt_hz": sens / np.sqrt(dens_bw),
+        "noise_floor_required_db": required_db,
+        "margin_db": required_db - ch.noise_floor_db,
+        "noise_floor_lowest_db": _db(ex["n_min"] / ref),
+        "achieved_sigma_rad": achieved,
+        "achieved_angle_error_rad": t.level_k * achieved,
+        "floor_sigma_rad": noise * np.sqrt(lam_r) / ch.amplitude_min_adc_v,
+        "amplitude_min_required_v": a_needed,
+        # the quantiser sees the per-sample noise n sqrt(M) (n is the noise of the
+        # M-sample estimate); 1.0 / 0.0, NaN where infeasible (no ADC, so no question)
+        "dithered": np.where(feasible, (np.sqrt(noise * noise * m_eff + adc_now * adc_now) >= 0.5 * step)
+                             .astype(float), np.nan),
+        "sample_noise_v": noise * np.sqrt(m_eff),
+        "adc_noise_v": np.where(feasible, adc_now, np.nan),
+        "adc_noise_allowed_v": np.where(feasible, adc_allowed, np.nan),
+        "adc_snr_required_db": snr_required,
+        "adc_noise_density_allowed_db": np.where(feasible, nsd_of_noise(adc_allowed, fs, sa.sample_rate_hz), np.nan),
+        "adc_bits_with_dither": ex["dither_bits"],
+        "dither_v": ex["dither_v"],
+        "dither_lsb": ex["dither_v"] / lsb(ex["dither_bits"], fs, loss),
+        "achieved_with_dither_rad": t.level_k * ex["dither_achieved"],
+        "allowed_noise_v": cl.allowed,
+        "noise_floor_limit_db": limit_db,
+        "adc_bits_noiseless_front_end": ex["bits_noiseless"],
+    }
+
 
 
 def adc_sample_noise(bits, full_scale_v, enob_loss, adc_noise_v=0.0, adc_noise_lsb=0.0, adc_snr_db=np.nan):
@@ -198,420 +448,6 @@ def adc_sample_noise(bits, full_scale_v, enob_loss, adc_noise_v=0.0, adc_noise_l
     with np.errstate(invalid="ignore"):
         return np.where(np.isfinite(snr), adc_noise_from_snr(np.where(np.isfinite(snr), snr, 0.0),
                                                               full_scale_v, step), fixed)
-
-
-def _budget_arrays(sigma_target_rad, amplitude_min_v, amplitude_max_v, noise_floor_db, reference_v, correlation,
-                   channel_noise_ratio, full_scale_v, enob_loss, samples_per_estimate, gain,
-                   bandwidth_hz, level_k, reference_scales_with_amplitude, dither_search, table, chain):
-    sig = np.asarray(sigma_target_rad, dtype=float)
-    g = np.asarray(gain, dtype=float)
-    a_adc = g * np.asarray(amplitude_min_v, dtype=float)
-    c = np.asarray(channel_noise_ratio, dtype=float)
-    r = np.asarray(correlation, dtype=float)
-    fs = np.asarray(full_scale_v, dtype=float)
-    loss = np.asarray(enob_loss, dtype=float)
-    m = np.asarray(samples_per_estimate, dtype=float)
-    nf = np.asarray(noise_floor_db, dtype=float)
-    ref = np.asarray(reference_v, dtype=float)
-
-    g_n = chain.g                                   # noise gain sum w_k^2 (1/M crest)
-    m_eff = 1.0 / g_n
-    snr_given = np.isfinite(chain.adc_snr)
-    lam_r = noise_eigen_max(1.0, c, r)              # lambda_max(R), R = [[1, rc], [rc, c^2]]
-    budget = sig * a_adc                            # B: allowed sqrt(lambda_max(S)) [V]
-    allowed = budget / np.sqrt(lam_r)               # sigma_tot*: all noise correlated r
-    limit_db = _db(allowed / ref)
-    noise = ref * 10.0 ** (nf / 20.0)               # analog noise n at the ADC [V]
-    q_room2 = budget * budget - noise * noise * lam_r   # room left for the independent noise
-    # the ADC's own noise, per estimate: fixed (density) or, with an SNR, quantisation
-    # and ADC noise together (the SNR's total)
-    snr_total = np.where(snr_given, fs / np.sqrt(2.0) * 10.0 ** (-np.where(snr_given, chain.adc_snr, 0.0) / 20.0),
-                         0.0)
-    fixed2 = g_n * np.where(snr_given, snr_total * snr_total, chain.adc_v * chain.adc_v)
-    feasible_fe = q_room2 > 0.0                     # some ADC would do
-    feasible = q_room2 - fixed2 > 0.0               # this ADC's noise leaves room
-
-    # smallest integer N with q(N) <= q_max; q(N) = 2 FS 2^-(N - loss) sqrt(g k2), k2 =
-    # 1/12 plus the transition noise's share (LSB^2 units); with an SNR, the smallest N
-    # whose ideal quantiser is within that SNR's total
-    k2 = 1.0 / 12.0 + chain.adc_lsb ** 2
-
-    def bits_for(q_max, kk=k2):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = loss + np.log2(2.0 * fs * np.sqrt(kk * g_n) / q_max)
-        n_min = np.floor(loss) + 1.0
-        return np.maximum(np.ceil(x - _BITS_EPS), n_min)
-
-    with np.errstate(invalid="ignore"):
-        q_max = np.sqrt(np.where(feasible, q_room2 - fixed2, np.nan))
-        bits_snr = bits_for(np.sqrt(g_n) * snr_total, 1.0 / 12.0)
-    bits_classical = np.where(snr_given, np.where(feasible, bits_snr, np.nan), bits_for(q_max))
-    bits_noiseless_classical = np.where(snr_given, np.where(budget ** 2 > fixed2, bits_snr, np.nan),
-                                        bits_for(np.where(fixed2 > 0, np.sqrt(np.maximum(budget * budget - fixed2,
-                                                                                         0.0)), budget)))
-    a_max_adc = g * np.asarray(amplitude_min_v if amplitude_max_v is None else amplitude_max_v, dtype=float)
-    shape = np.broadcast_shapes(*(np.shape(x) for x in (sig, a_adc, a_max_adc, c, r, fs, loss, m, nf, ref, g)))
-    shape = np.broadcast_shapes(shape, *(np.shape(x) for x in (chain.g, chain.ratio, chain.phase, chain.adc_v,
-                                                                chain.adc_lsb, chain.adc_snr)))
-    ex = _exact_quantiser(*(np.broadcast_to(x, shape) for x in (
-        sig, a_adc, a_max_adc, noise, c, r, fs, loss, m, lam_r, bits_classical, bits_noiseless_classical)),
-        np.broadcast_to(feasible, shape), dither_search, table,
-        chain=_ChainArgs(*(np.broadcast_to(x, shape) for x in (chain.g, chain.ratio, chain.phase, chain.adc_v,
-                                                              chain.adc_lsb, chain.adc_snr, chain.bd, chain.fsr))))
-    bits = ex["bits"]
-    # the real quantiser may miss the target at any resolution (a clipping read-out)
-    feasible = feasible & np.isfinite(bits)
-    q = 2.0 * fs / np.exp2(bits - loss) * np.sqrt(g_n / 12.0)
-    adc_now = adc_sample_noise(bits, fs, loss, chain.adc_v, chain.adc_lsb, chain.adc_snr)
-    n_max = ex["n_max"]
-    achieved = ex["achieved"]
-    with np.errstate(invalid="ignore"):
-        limit_adc_db = _db(np.sqrt(np.maximum(budget * budget - fixed2, 0.0) / lam_r) / ref)
-    required_db = np.where(feasible, _db(n_max / ref), np.where(feasible_fe, limit_adc_db, limit_db))
-    sens = n_max / g
-    dens_bw = np.where(np.isfinite(chain.bd), chain.bd, np.asarray(bandwidth_hz, dtype=float))
-    floor_sigma = noise * np.sqrt(lam_r) / a_adc
-    # the largest ADC noise per sample (beside the quantisation) that still meets the
-    # target with these bits and this analog noise
-    from .chain import nsd_of_noise, snr_of_noise
-
-    step_ = lsb(bits, fs, loss)
-    adc_allowed = ex["adc_allowed"]
-    # where the front end alone leaves no room: the SNR any ADC would need
-    with np.errstate(invalid="ignore", divide="ignore"):
-        total_allowed = np.sqrt(np.maximum(q_room2, 0.0) / g_n)
-        snr_required = np.where(feasible, snr_of_noise(adc_allowed, step_, fs),
-                                np.where(feasible_fe, 20.0 * np.log10(fs / np.sqrt(2.0) / total_allowed), np.nan))
-    a_needed = np.where(reference_scales_with_amplitude, np.nan,
-                        noise * np.sqrt(lam_r) / (sig * g))
-    step = lsb(bits, fs, loss)
-    return {
-        "noise_floor_db": nf,
-        "noise_v": noise,
-        "feasible": feasible,
-        "adc_bits": bits,
-        # NaN where no bits meet the target (the classical count may exist: a clipping read-out)
-        "adc_bits_classical": np.where(feasible, bits_classical, np.nan),
-        "ideal_snr_db": np.round(ideal_snr_db(bits), 2),
-        "lsb_v": step,
-        "quantisation_noise_v": q,
-        "sensitivity_v": sens,
-        "sensitivity_v_per_sqrt_hz": sens / np.sqrt(dens_bw),
-        "noise_floor_required_db": required_db,
-        "margin_db": required_db - nf,
-        "noise_floor_lowest_db": _db(ex["n_min"] / ref),
-        "achieved_sigma_rad": achieved,
-        "achieved_angle_error_rad": np.asarray(level_k, dtype=float) * achieved,
-        "floor_sigma_rad": floor_sigma,
-        "amplitude_min_required_v": a_needed,
-        # the quantiser sees the per-sample noise n sqrt(M) (n is the noise of the
-        # M-sample estimate); 1.0 / 0.0, NaN where infeasible (no ADC, so no question)
-        "dithered": np.where(feasible, (np.sqrt(noise * noise * m_eff + adc_now * adc_now) >= 0.5 * step)
-                             .astype(float), np.nan),
-        "sample_noise_v": noise * np.sqrt(m_eff),
-        "adc_noise_v": np.where(feasible, adc_now, np.nan),
-        "adc_noise_allowed_v": np.where(feasible, adc_allowed, np.nan),
-        "adc_snr_required_db": snr_required,
-        "adc_noise_density_allowed_db": np.where(feasible, nsd_of_noise(adc_allowed, fs, chain.fsr), np.nan),
-        "adc_bits_with_dither": ex["dither_bits"],
-        "dither_v": ex["dither_v"],
-        "dither_lsb": ex["dither_v"] / lsb(ex["dither_bits"], fs, loss),
-        "achieved_with_dither_rad": np.asarray(level_k, dtype=float) * ex["dither_achieved"],
-        "allowed_noise_v": allowed,
-        "noise_floor_limit_db": limit_db,
-        "adc_bits_noiseless_front_end": ex["bits_noiseless"],
-    }
-
-
-#: relative slack on the target when comparing the exact worst case with it (round-off)
-_TARGET_RTOL = 1e-12
-#: the largest resolution searched for [bit]
-_MAX_BITS = 64
-#: dither levels tried, per sample, in LSB of the reduced resolution
-_DITHER_GRID_LSB = np.geomspace(0.03, 2.0, 8)
-
-
-def _bracketed_root(f, lo, hi, iterations=60):
-    """Root of f(k, n) between lo (f <= 0) and hi (f >= 0), per point, on a log scale (Illinois).
-
-    ``f(k, n)`` evaluates the points ``k`` (indices into lo/hi) at noises ``n``.
-
-    Returns
-    -------
-    below, above : ndarray
-        The final bracket: f <= 0 at ``below``, f > 0 at ``above`` (1e-7 apart in log,
-        i.e. 1e-7 relative in the noise, far below the printed digits).
-    """
-    k_all = np.arange(lo.size)
-    x_lo, x_hi = np.log(np.maximum(lo, 1e-300)), np.log(hi)
-    f_lo, f_hi = f(k_all, np.exp(x_lo)), f(k_all, np.exp(x_hi))
-    done = (f_hi <= 0) | (x_hi - x_lo < 1e-12)
-    side = np.zeros(lo.size)
-    for _ in range(iterations):
-        act = np.flatnonzero(~done)
-        if act.size == 0:
-            break
-        den = f_hi[act] - f_lo[act]
-        x = np.where(den != 0, (x_lo[act] * f_hi[act] - x_hi[act] * f_lo[act]) / np.where(den != 0, den, 1.0),
-                     0.5 * (x_lo[act] + x_hi[act]))
-        x = np.clip(x, x_lo[act], x_hi[act])
-        fx = f(act, np.exp(x))
-        below = fx <= 0
-        a, b = act[below], act[~below]
-        x_lo[a], f_lo[a] = x[below], fx[below]
-        x_hi[b], f_hi[b] = x[~below], fx[~below]
-        # Illinois: halve the stale end's value when the same end moves twice
-        f_hi[a] = np.where(side[a] == 1, 0.5 * f_hi[a], f_hi[a])
-        f_lo[b] = np.where(side[b] == -1, 0.5 * f_lo[b], f_lo[b])
-        side[a], side[b] = 1, -1
-        conv = act[(x_hi[act] - x_lo[act]) < 1e-7]
-        done[conv] = True
-    return np.where(f_hi <= 0, hi, np.exp(x_lo)), np.exp(x_hi)
-
-
-def _exact_quantiser(sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c, bits0_c, feasible, dither=True,
-                     table=False, chain=None):
-    """Bits, sensitivity and dither from the exact statistics of the real quantiser.
-
-    The classical bits are a lower bound (the exact worst case over the torus of
-    fractional positions is at least the classical one: lambda_max is convex and the
-    torus average of the error's mean-square matrix is the classical covariance), so
-    the search climbs from them. Vectorised over the points; every evaluation is one
-    batched :func:`gyrocalc.quantiser.worst_case_rms` call.
-
-    Returns
-    -------
-    dict of ndarray
-        ``bits``, ``achieved`` (worst-case 1-sigma RMS at those bits) and ``n_max``
-        (the largest analog noise that still meets the target with them), NaN where
-        infeasible; ``bits_noiseless`` (no analog noise at all); ``dither_bits``,
-        ``dither_v``, ``dither_achieved``: fewer bits that meet the target with added
-        dither (independent per channel, per sample), NaN where dither does not help.
-    """
-    from .quantiser import worst_case_rms
-
-    shape = sig.shape
-    flat = [np.ravel(x) for x in (sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c, bits0_c, feasible)]
-    sig, a_min, a_max, noise, c, r, fs, loss, m, lam_r, bits_c, bits0_c, feasible = flat
-    if chain is None:
-        ones = np.ones(sig.shape)
-        chain = _ChainArgs(1.0 / m, np.nan * ones, 0 * ones, 0 * ones, 0 * ones, np.nan * ones, np.nan * ones,
-                           np.nan * ones)
-    g_n, ratio, phase, adc_v, adc_lsb, adc_snr = (np.ravel(x) for x in (chain.g, chain.ratio, chain.phase,
-                                                                         chain.adc_v, chain.adc_lsb, chain.adc_snr))
-    m_eff = 1.0 / g_n
-    out = {k: np.full(sig.shape, np.nan) for k in ("bits", "achieved", "n_max", "n_min", "bits_noiseless",
-                                                   "dither_bits", "dither_v", "dither_achieved", "adc_allowed")}
-
-    def err(i, nn, bb, dith=0.0, coarse=False, adc=True):
-        ix = (slice(None),) + (None,) * (np.ndim(nn) - 1) if np.ndim(nn) > 1 else slice(None)
-        sel = lambda x: x[i][ix]  # noqa: E731
-        # the ADC's own noise is a dither, independent per channel, at these bits
-        impossible = False
-        if adc:
-            own = adc_sample_noise(bb, sel(fs), sel(loss), sel(adc_v), sel(adc_lsb), sel(adc_snr))
-            # an SNR better than the resolution allows: that ADC does not exist
-            impossible = np.isnan(own) & np.isfinite(bb)
-            dith = np.sqrt(np.asarray(dith, dtype=float) ** 2 + np.nan_to_num(own) ** 2)
-        # with the table every evaluation is cheap: no quick screening needed
-        e = worst_case_rms(sel(a_min), sel(a_max), nn, sel(r), sel(c), bb, sel(fs), sel(loss), sel(m),
-                           dith, sel(ratio), sel(phase), table=table, coarse=coarse and not table)
-        return np.where(impossible, np.inf, e)
-
-    def climb(i, nn, start):
-        """Smallest bits >= start meeting the target at analog noise nn (points i).
-
-        Four candidates at a time are screened with the quick search (a lower bound:
-        a candidate it rejects is rejected), then searched fully from the smallest."""
-        bits = np.full(i.size, np.nan)
-        achieved = np.full(i.size, np.nan)
-        todo = np.arange(i.size)
-        base = start.copy()
-        while todo.size:
-            cand = base[todo][:, None] + np.arange(4.0)
-            screen = err(i[todo], np.broadcast_to(nn[todo][:, None], cand.shape), cand, coarse=True)
-            maybe = screen <= sig[i[todo]][:, None] * (1.0 + _TARGET_RTOL)
-            open_ = np.ones(todo.size, dtype=bool)
-            for j in range(4):
-                k = np.flatnonzero(open_ & maybe[:, j])
-                if k.size == 0:
-                    continue
-                e = err(i[todo[k]], nn[todo[k]], cand[k, j])
-                hit = e <= sig[i[todo[k]]] * (1.0 + _TARGET_RTOL)
-                bits[todo[k[hit]]] = cand[k[hit], j]
-                achieved[todo[k[hit]]] = e[hit]
-                open_[k[hit]] = False
-            base[todo] += 4.0
-            todo = todo[open_ & (base[todo] <= _MAX_BITS)]
-        return bits, achieved
-
-    # beyond _MAX_BITS (or for inputs with no finite answer) the exact model is not
-    # evaluated: such designs are reported with the classical numbers
-    ok0 = np.isfinite(bits0_c) & (bits0_c <= _MAX_BITS) & np.isfinite(a_min) & (a_min > 0)
-    out["bits_noiseless"] = np.where(ok0, np.nan, bits0_c)
-    if ok0.any():
-        # without analog noise the answer does not depend on the noise floor: solve each
-        # distinct design once
-        k0 = np.flatnonzero(ok0)
-        rows = np.stack([sig, a_min, a_max, c, r, fs, loss, m, bits0_c], axis=1)[k0]
-        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
-        b0, _ = climb(k0[first], np.zeros(first.size), bits0_c[k0[first]])
-        out["bits_noiseless"][k0] = b0[np.ravel(inverse)]
-    def q_total(bb, k):
-        """Independent noise of an estimate: quantisation plus the ADC's own. [V]"""
-        step = 2.0 * fs[k] / np.exp2(bb - loss[k])
-        own = adc_sample_noise(bb, fs[k], loss[k], adc_v[k], adc_lsb[k], adc_snr[k])
-        return np.sqrt(g_n[k] * (step * step / 12.0 + own * own))
-
-    every = np.arange(sig.size)
-    qc = q_total(bits_c, every)
-    classical = feasible & ~(np.isfinite(bits_c) & (bits_c <= _MAX_BITS) & ok0)
-    out["bits"][classical] = bits_c[classical]
-    out["achieved"][classical] = (np.sqrt(qc * qc + noise * noise * lam_r) / a_min)[classical]
-    out["n_max"][classical] = (np.sqrt(np.maximum((sig * a_min) ** 2 - qc * qc, 0.0) / lam_r))[classical]
-    i = np.flatnonzero(feasible & ~classical)
-    if i.size:
-        _exact_points(i, out, err, climb, sig, a_min, noise, fs, loss, m_eff, lam_r, bits_c, q_total, dither)
-    # the ADC noise allowed with the chosen bits: the classical room, checked with the
-    # exact worst case and lowered to its root where the real quantiser asks for less
-    j = np.flatnonzero(np.isfinite(out["bits"]))
-    if j.size:
-        bj = out["bits"][j]
-        step = 2.0 * fs[j] / np.exp2(bj - loss[j])
-        room = (sig[j] * a_min[j]) ** 2 - noise[j] ** 2 * lam_r[j]
-        hi = np.sqrt(np.maximum(room / g_n[j] - step * step / 12.0, 0.0))
-        # where that much noise dithers the quantiser the classical room is exact
-        from .quantiser import is_classical
-
-        sp = noise[j] / np.sqrt(g_n[j]) / step
-        s1, s2 = np.hypot(sp, hi / step), np.hypot(c[j] * sp, hi / step)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rho = np.where((s1 > 0) & (s2 > 0), r[j] * c[j] * sp * sp / (s1 * s2), 0.0)
-        exact_room = is_classical(s1, s2, rho)
-        if table:
-            # a large sweep: the real quantiser's answer varies with the dither's correlation,
-            # which its table does not cover; left empty there (solve gives it)
-            hi = np.where(exact_room, hi, np.nan)
-            over = np.zeros(0, dtype=int)
-        else:
-            e_hi = np.where(exact_room, 0.0, err(j, noise[j], bj, hi, adc=False))
-            over = np.flatnonzero(e_hi > sig[j] * (1.0 + _TARGET_RTOL))
-        if over.size:
-            k = j[over]
-            lo = np.nan_to_num(adc_sample_noise(bj[over], fs[k], loss[k], adc_v[k], adc_lsb[k], adc_snr[k]))
-            lo_ok = err(k, noise[k], bj[over], lo, adc=False) <= sig[k] * (1.0 + _TARGET_RTOL)
-            below, _ = _bracketed_root(lambda kk, d: err(k[kk], noise[k[kk]], bj[over][kk], d, adc=False) - sig[k[kk]],
-                                       np.maximum(lo, 1e-300), hi[over])
-            hi[over] = np.where(lo_ok, below, np.nan)
-        out["adc_allowed"][j] = hi
-    return {k: v.reshape(shape) for k, v in out.items()}
-
-
-def _exact_points(i, out, err, climb, sig, a_min, noise, fs, loss, m_eff, lam_r, bits_c, q_total, dither):
-    """Bits, sensitivity, lowest noise and dither at the points ``i`` the classical model does not settle."""
-    bits, achieved = climb(i, noise[i], bits_c[i])
-    out["bits"][i], out["achieved"][i] = bits, achieved
-    # sensitivity: the largest analog noise meeting the target with these bits. The
-    # classical one is an upper end (exact >= classical). The real quantiser's worst case
-    # is the classical one times a factor that varies slowly with the noise once the
-    # noise approaches dithering, so the classical inverse of the target divided by that
-    # factor converges in a few steps; a bracketed root (Illinois) finishes what does not.
-    q = q_total(bits, i)
-    lam = lam_r[i]
-
-    def classical_inverse(target_rms):
-        return np.sqrt(np.maximum((target_rms * a_min[i]) ** 2 - q * q, 0.0) / lam)
-
-    def classical_err(nn):
-        return np.sqrt(q * q + nn * nn * lam) / a_min[i]
-
-    hi = classical_inverse(sig[i])
-    lo = np.minimum(noise[i], hi)
-    # x0 = the classical answer, x1 = one fixed-point step, then secant steps in log(n)
-    e0 = err(i, hi, bits)
-    x0, g0 = np.log(hi), e0 / sig[i] - 1.0
-    x1 = np.log(np.maximum(classical_inverse(sig[i] * classical_err(hi) / e0), lo))
-    n_max = np.where(np.abs(g0) <= 1e-10, hi, np.nan)
-    todo = np.isnan(n_max)
-    for _ in range(6):
-        k = np.flatnonzero(todo)
-        if k.size == 0:
-            break
-        g1 = err(i[k], np.exp(x1[k]), bits[k]) / sig[i[k]] - 1.0
-        conv = np.abs(g1) <= 1e-10
-        # the answer must meet the target: a residual excess g shrinks n by ~g
-        n_max[k[conv]] = np.exp(x1[k[conv]]) * (1.0 - np.maximum(g1[conv], 0.0))
-        todo[k[conv]] = False
-        den = g1 - g0[k]
-        step = np.where(den != 0, g1 * (x1[k] - x0[k]) / np.where(den != 0, den, 1.0), 0.0)
-        x0[k], g0[k] = x1[k], g1
-        x1[k] = np.clip(x1[k] - step, np.log(np.maximum(lo[k], 1e-300)), np.log(hi[k]))
-    if todo.any():
-        k = np.flatnonzero(todo)
-        n_max[k], _ = _bracketed_root(lambda kk, nn: err(i[k[kk]], nn, bits[k[kk]]) - sig[i[k[kk]]], lo[k], hi[k])
-    out["n_max"][i] = n_max
-    # below the design's noise the quantiser may need the noise as dither: the lowest
-    # analog noise with which these bits still meet the target (none if noiseless works)
-    e_zero = err(i, np.zeros(i.size), bits)
-    need = np.flatnonzero(e_zero > sig[i] * (1.0 + _TARGET_RTOL))
-    if need.size:
-        k = i[need]
-        tiny = 1e-4 * 2.0 * fs[k] / np.exp2(bits[need] - loss[k]) / np.sqrt(m_eff[k])   # 1e-4 LSB per sample
-        _, out["n_min"][k] = _bracketed_root(lambda kk, nn: sig[k[kk]] - err(k[kk], nn, bits[need][kk]),
-                                             np.minimum(tiny, noise[k]), noise[k])
-    # dither: fewer bits (down to the classical count) that meet the target with noise
-    # added before the quantiser, independent per channel
-    j = np.flatnonzero(bits > bits_c[i]) if dither else np.zeros(0, dtype=int)
-    if j.size:
-        ii = i[j]
-        found = np.full(j.size, np.nan)
-        d_best = np.full(j.size, np.nan)
-        e_best = np.full(j.size, np.nan)
-        for extra in range(int(np.max(bits[j] - bits_c[ii]))):
-            nb = bits_c[ii] + extra
-            act = np.isnan(found) & (nb < bits[j])
-            if not act.any():
-                break
-            ia = ii[act]
-            step = 2.0 * fs[ia] / np.exp2(nb[act] - loss[ia])
-            dgrid = step[:, None] * _DITHER_GRID_LSB
-            # the quick search is a lower bound: where even it misses at every dither, no
-            # dither helps at these bits
-            e = err(ia, np.broadcast_to(noise[ia][:, None], dgrid.shape),
-                    np.broadcast_to(nb[act][:, None], dgrid.shape), dgrid, coarse=True)
-            k = np.argmin(e, axis=1)
-            live = e[np.arange(ia.size), k] <= sig[ia] * (1.0 + _TARGET_RTOL)
-            if not live.any():
-                continue
-            # golden-section refinement of log(dither) between the neighbours of the best,
-            # with the quick search, for the points not ruled out; the result is then
-            # evaluated fully
-            ia, k, dgrid, nb_l, at = ia[live], k[live], dgrid[live], nb[act][live], np.flatnonzero(act)[live]
-            rows_ = np.arange(ia.size)
-            lo_d = np.log(dgrid[rows_, np.maximum(k - 1, 0)])
-            hi_d = np.log(dgrid[rows_, np.minimum(k + 1, dgrid.shape[1] - 1)])
-            gr = 0.5 * (math.sqrt(5.0) - 1.0)
-            n2, b2 = np.stack([noise[ia]] * 2, axis=1), np.stack([nb_l] * 2, axis=1)
-            for _ in range(10):
-                x1 = hi_d - gr * (hi_d - lo_d)
-                x2 = lo_d + gr * (hi_d - lo_d)
-                e12 = err(ia, n2, b2, np.exp(np.stack([x1, x2], axis=1)), coarse=True)
-                left = e12[:, 0] <= e12[:, 1]
-                hi_d = np.where(left, x2, hi_d)
-                lo_d = np.where(left, lo_d, x1)
-            cand_d = np.stack([np.exp(0.5 * (lo_d + hi_d)), dgrid[rows_, k]], axis=1)
-            e_full = err(ia, n2, b2, cand_d)
-            pick = np.argmin(e_full, axis=1)
-            d = cand_d[rows_, pick]
-            e_min = e_full[rows_, pick]
-            good = e_min <= sig[ia] * (1.0 + _TARGET_RTOL)
-            pos = at[good]
-            found[pos] = nb_l[good]
-            d_best[pos] = d[good]
-            e_best[pos] = e_min[good]
-        out["dither_bits"][ii] = found
-        out["dither_v"][ii] = d_best
-        out["dither_achieved"][ii] = e_best
 
 
 #: The per-case output keys, in output order (JSON, CSV columns, sweep rows).
@@ -823,7 +659,8 @@ class Solution:
 
 
 def spec_arrays(spec, values: dict | None = None, *, dithered: bool = True) -> dict:
-    """The keyword arguments of :func:`budget_arrays` for a spec.
+    """The keyword arguments of :func:`budget_arrays` for a spec: :func:`gyrocalc.point.resolve`'s
+    point as keywords (:meth:`~gyrocalc.point.DesignPoint.keywords`).
 
     Parameters
     ----------
@@ -832,131 +669,12 @@ def spec_arrays(spec, values: dict | None = None, *, dithered: bool = True) -> d
         Arrays of values that replace spec keys (dotted names, SI units), as a sweep
         gives them; the derived quantities (electrical target, default full scale, noise
         reference) follow them with the rules of :class:`~gyrocalc.spec.Spec`.
+    dithered : bool
+        As :func:`gyrocalc.point.resolve`.
     """
-    from .spec import electrical_target, full_scale, reference
+    from .point import resolve
 
-    values = values or {}
-
-    def get(key, default):
-        return np.asarray(values[key], dtype=float) if key in values else default
-
-    timing = _timing_arrays(spec, values)
-    per_estimate = _target_arrays(spec, values, timing["estimate_rate_hz"])
-    angle = electrical_target(per_estimate, spec.target.angle,
-                              get("sensor.mode_number", spec.sensor.mode_number),
-                              get("sensor.angular_gain", spec.sensor.angular_gain))
-    amin = get("amplitude.min", spec.amplitude.min)
-    amax = get("amplitude.max", spec.amplitude.max)
-    g = get("front_end.gain", spec.front_end.gain)
-    fs = full_scale(get("adc.full_scale", spec.adc.full_scale), g, amax)
-    bw = spec.front_end.bandwidth
-    ref = reference(spec.noise_reference, fs, g, amin, amax)
-    if "front_end.noise_density" in values or (spec.front_end.noise_density is not None and "noise_floor" not in values):
-        density = get("front_end.noise_density", spec.front_end.noise_density)
-        with np.errstate(divide="ignore"):
-            nf = 20.0 * np.log10(g * density * np.sqrt(timing["density_bandwidth_hz"]) / ref)
-    else:
-        nf = get("noise_floor", np.asarray(spec.noise_floor, dtype=float))
-    adc_snr = get("adc.snr", np.nan if spec.adc.snr is None else spec.adc.snr)
-    nsd = get("adc.noise_density", np.nan if spec.adc.noise_density is None else spec.adc.noise_density)
-    from .chain import adc_noise_from_density
-
-    adc_v = np.where(np.isfinite(nsd), adc_noise_from_density(np.nan_to_num(nsd), fs, timing["sample_rate_hz"]), 0.0)
-    trans = get("adc.transition_noise", 0.0 if spec.adc.transition_noise is None else spec.adc.transition_noise)
-    return dict(
-        # with systematic terms listed the noise gets its share of the target only
-        sigma_target_rad=angle / spec.target.level.k * _noise_factor(spec, dithered,
-                                                                     values.get("systematics.share")),
-        amplitude_min_v=amin,
-        amplitude_max_v=amax,
-        noise_floor_db=nf,
-        reference_v=ref,
-        noise_gain=timing["noise_gain"],
-        frequency_ratio=timing["frequency_ratio"],
-        carrier_phase_rad=timing["carrier_phase_rad"],
-        density_bandwidth_hz=timing["density_bandwidth_hz"],
-        sample_rate_hz=timing["sample_rate_hz"],
-        adc_noise_v=adc_v,
-        adc_noise_lsb=trans,
-        adc_snr_db=adc_snr,
-        correlation=get("correlation", spec.correlation),
-        channel_noise_ratio=get("channel_noise_ratio", spec.channel_noise_ratio),
-        full_scale_v=fs,
-        enob_loss=get("adc.enob_loss", spec.adc.enob_loss),
-        samples_per_estimate=timing["samples_per_estimate"],
-        gain=g,
-        bandwidth_hz=get("front_end.bandwidth", np.nan if bw is None else bw),
-        level_k=spec.target.level.k,
-        reference_scales_with_amplitude=spec.noise_reference == "min_amplitude",
-    )
-
-
-def _noise_factor(spec, dithered: bool, share=None):
-    """The noise part's share of the 1-sigma target (1 without systematic terms); ``share``
-    (array) replaces ``systematics.share`` in a sweep."""
-    if spec.systematics is None:
-        return 1.0
-    from .systematics import noise_share
-
-    return noise_share(spec.systematics.share if share is None else share, dithered)
-
-
-#: the spec keys that set the read-out timing, as (key, resolve_timing keyword, spec attribute)
-TIMING_KEYS = (
-    ("adc.samples_per_estimate", "samples_per_estimate", ("adc", "samples_per_estimate")),
-    ("sensor.frequency", "carrier_hz", ("sensor", "frequency")),
-    ("adc.sample_rate", "sample_rate_hz", ("adc", "sample_rate")),
-    ("readout.bandwidth", "bandwidth_hz", ("readout", "bandwidth")),
-    ("readout.estimate_rate", "estimate_rate_hz", ("readout", "estimate_rate")),
-    ("readout.carrier_phase", "carrier_phase_rad", ("readout", "carrier_phase")),
-)
-
-
-def _timing_arrays(spec, values: dict) -> dict:
-    """The :class:`gyrocalc.chain.Timing` fields as arrays over swept timing keys."""
-    from .chain import ChainError, resolve_timing
-
-    swept = [(k, kw, attr) for k, kw, attr in TIMING_KEYS if k in values]
-    names = ("samples_per_estimate", "noise_gain", "frequency_ratio", "carrier_phase_rad", "density_bandwidth_hz",
-             "sample_rate_hz", "estimate_rate_hz")
-    base = spec.timing
-    if not swept:
-        return {n: np.asarray(getattr(base, n), dtype=float) for n in names}
-    arrays = np.broadcast_arrays(*(np.asarray(values[k], dtype=float) for k, _, _ in swept))
-    shape = arrays[0].shape
-    rows = np.stack([a.ravel() for a in arrays], axis=1)
-    uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
-    fixed = {kw: getattr(getattr(spec, a0), a1) for k, kw, (a0, a1) in TIMING_KEYS if k not in values}
-    if "samples_per_estimate" in fixed and any(k != "readout.carrier_phase" for k, _, _ in swept):
-        fixed["samples_per_estimate"] = None      # implied by the rates that are swept
-    table = np.empty((uniq.shape[0], len(names)))
-    for u, row in enumerate(uniq):
-        kw = dict(fixed, **{kwn: (int(v) if kwn == "samples_per_estimate" else float(v))
-                            for (_, kwn, _), v in zip(swept, row)})
-        try:
-            t = resolve_timing(demodulation=spec.readout.demodulation, **kw)
-        except ChainError as exc:
-            from .errors import SpecError
-
-            raise SpecError(f"the swept values give an inconsistent read-out: {exc}", key=exc.key) from None
-        table[u] = [getattr(t, n) for n in names]
-    out = table[np.ravel(inverse)]
-    return {n: out[:, j].reshape(shape) for j, n in enumerate(names)}
-
-
-def _target_arrays(spec, values: dict, estimate_rate_hz):
-    """The target per estimate (in its frame) as arrays over swept target keys. [rad]"""
-    from .gyro import target_sigma
-
-    kind = spec.target.kind
-    if kind == "angle_error":
-        return np.asarray(values.get("target.angle_error", spec.target.angle_error), dtype=float)
-    if kind == "allan_deviation":
-        v = values.get("target.allan_deviation.value", spec.target.allan_deviation.value)
-        tau = values.get("target.allan_deviation.tau", spec.target.allan_deviation.tau)
-        return np.asarray(target_sigma(kind, v, estimate_rate_hz=estimate_rate_hz, tau_s=tau), dtype=float)
-    return np.asarray(target_sigma(kind, values.get("target." + kind, getattr(spec.target, kind)),
-                                   estimate_rate_hz=estimate_rate_hz), dtype=float)
+    return resolve(spec, values, dithered=dithered).keywords()
 
 
 def spec_budget(spec, values=None, *, table=False, dither_search=True):
@@ -974,13 +692,14 @@ def spec_budget(spec, values=None, *, table=False, dither_search=True):
     linear_rule : ndarray of bool
         Where the linear rule applied.
     """
-    out = budget_arrays(**spec_arrays(spec, values), table=table, dither_search=dither_search)
+    from .point import resolve
+
+    out = budget(resolve(spec, values), table=table, dither_search=dither_search)
     linear_rule = np.zeros(np.shape(out["noise_floor_db"]), dtype=bool)
     if spec.systematics is not None:
         undithered = np.asarray(out["dithered"]) == 0.0
         if undithered.any():
-            lin = budget_arrays(**spec_arrays(spec, values, dithered=False), table=table,
-                                dither_search=dither_search)
+            lin = budget(resolve(spec, values, dithered=False), table=table, dither_search=dither_search)
             out = {k: np.where(np.broadcast_to(undithered, np.shape(v)), lin[k], v) if np.ndim(v) else v
                    for k, v in out.items()}
             linear_rule = np.broadcast_to(undithered, linear_rule.shape)
@@ -1187,39 +906,6 @@ def _angle_grid(amplitude_v, noise_v, q_v, c, r, n_angles):
     return amplitude_v * np.sin(a), amplitude_v * np.cos(a), s1, s2, rho
 
 
-def _root_log(f, lo, hi):
-    """Root of an increasing f on a log scale, bracketing outward from [lo, hi]."""
-    from scipy.optimize import brentq
-
-    for _ in range(60):
-        if f(lo) < 0:
-            break
-        lo /= 4.0
-    for _ in range(60):
-        if f(hi) > 0:
-            break
-        hi *= 4.0
-    x = brentq(lambda t: f(np.exp(t)), np.log(lo), np.log(hi), xtol=1e-12, rtol=1e-12)
-    return float(np.exp(x))
-
-
-def _root_between(f, lo, hi):
-    """Root of f between lo (f <= 0: the design meets) and hi (f >= 0), on a log scale.
-
-    Unlike :func:`_root_log` it never leaves the bracket: with the real quantiser the
-    excess is not monotone below the design's noise (less noise dithers less).
-    """
-    from scipy.optimize import brentq
-
-    f_lo, f_hi = f(lo), f(hi)
-    if f_lo > 0:
-        return float(lo)
-    if f_hi <= 0 or not np.isfinite(hi):
-        return float(hi)
-    x = brentq(lambda t: f(np.exp(t)), np.log(lo), np.log(hi), xtol=1e-12, rtol=1e-12)
-    return float(np.exp(x))
-
-
 def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles=48):
     """Worst-case (over the angle) probability that |error| <= t, exact distribution. [-]
 
@@ -1249,10 +935,12 @@ class _Exact:
 
     def __init__(self, spec, lin_limit_v: float):
         self.spec = spec
-        share = float(_noise_factor(spec, True))
+        from .point import noise_factor, resolve
+
+        share = float(noise_factor(spec, True))
         self.sig = spec.target_sigma_rad * share
         # the read-out's factors: noise gain and sine phases, the ADC's own noise
-        sa = spec_arrays(spec)
+        sa = resolve(spec).keywords()
         self._chain = {k: float(np.ravel(sa[k])[0]) for k in ("noise_gain", "frequency_ratio", "carrier_phase_rad",
                                                               "adc_noise_v", "adc_noise_lsb", "adc_snr_db")}
         self.a_adc = spec.front_end.gain * spec.amplitude.min
@@ -1265,7 +953,7 @@ class _Exact:
             reachable = self.sig < np.pi / np.sqrt(3.0) * (1 - 1e-9)  # the RMS of a uniform angle is the most
         else:
             reachable = self.target < np.pi
-        self.limit = (_root_log(lambda nn: self.excess(nn, None), lin_limit_v / 2, lin_limit_v * 2)
+        self.limit = (root_log(lambda nn: self.excess(nn, None), lin_limit_v / 2, lin_limit_v * 2)
                       if reachable else np.inf)
 
     def own(self, bits) -> float:
@@ -1311,7 +999,7 @@ class _Exact:
         f = self.factor(n, bits)
         q = self.q(bits)
         # the coverage grows with the half-width t: its root is the quantile
-        return f * _root_log(lambda t: float(exact_worst_coverage(t, self.a_adc, n, q, self.c, self.r))
+        return f * root_log(lambda t: float(exact_worst_coverage(t, self.a_adc, n, q, self.c, self.r))
                              - self.coverage, self.target / 2, self.target * 2)
 
     def worst_angle(self) -> float:
@@ -1325,7 +1013,7 @@ class _Exact:
 
     def noiseless_bits(self) -> int:
         bits = int(np.floor(self.spec.adc.enob_loss)) + 1
-        while self.excess(0.0, bits) > 0 and bits < _MAX_BITS:
+        while self.excess(0.0, bits) > 0 and bits < MAX_BITS:
             bits += 1
         return bits
 
@@ -1350,12 +1038,9 @@ def _exact_case(spec, case: Case, ex: _Exact) -> Case:
                        floor_sigma_rad=rms(n, None), amplitude_min_required_v=a_needed, dithered=None,
                        adc_bits_classical=None, adc_bits_with_dither=None, dither_v=None, dither_lsb=None,
                        achieved_with_dither_rad=None)
-    bits = case.adc_bits if case.adc_bits is not None else int(np.floor(loss)) + 1
-    while bits > np.floor(loss) + 1 and excess(n, bits - 1) <= 0:
-        bits -= 1
-    while excess(n, bits) > 0:
-        bits += 1
-    n_max = _root_between(lambda nn: excess(nn, bits), max(n, 1e-300), limit)
+    bits = fewest_bits(excess, n, case.adc_bits if case.adc_bits is not None else int(np.floor(loss)) + 1,
+                       np.floor(loss) + 1)
+    n_max = root_between(lambda nn: excess(nn, bits), max(n, 1e-300), limit)
     achieved = rms(n, bits)
     if coverage is None:
         achieved_at_level = spec.target.level.k * achieved

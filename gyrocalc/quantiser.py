@@ -98,7 +98,7 @@ Everything here is numpy only (no scipy), vectorised, and pure.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -120,6 +120,8 @@ __all__ = [
     "worst_index",
     "torus_coefficient",
     "worst_case_rms",
+    "worst_case",
+    "Readout",
     "search_worst_angle",
     "CLASSICAL_SIGMA_LSB",
 ]
@@ -614,6 +616,15 @@ class TorusWorst:
     bias_w: np.ndarray
 
 
+@dataclass(frozen=True)
+class _PerSample:
+    """Per-sample noise of the two channels at the quantiser [LSB] and their correlation [-]."""
+
+    s1: np.ndarray
+    s2: np.ndarray
+    rho: np.ndarray
+
+
 def _channel_on_grid(phi, s, m, nterms, need, windows=(0, 0, None)):
     """b, v/M and the Hermite sums of one channel at positions phi (batch, G). [LSB]
 
@@ -634,8 +645,14 @@ def _channel_on_grid(phi, s, m, nterms, need, windows=(0, 0, None)):
     return b, var / m[:, None], hs
 
 
-def _lambda_max(b1, v1, h1, b2, v2, h2, wts, m, s1, s2, rho):
-    """lambda_max(K) on the tensor grid (batch, G1, G2), and K's parts there."""
+def _lambda_max(ch1, ch2, wts, m, ps: _PerSample):
+    """lambda_max(K) on the tensor grid (batch, G1, G2), and K's parts there.
+
+    ``ch1``, ``ch2``: each channel's (b, v/M, Hermite sums) of :func:`_channel_on_grid`;
+    ``wts`` the series weights, ``m`` M and ``ps`` the per-sample noise of the batch.
+    """
+    (b1, v1, h1), (b2, v2, h2) = ch1, ch2
+    s1, s2, rho = ps.s1, ps.s2, ps.rho
     k11 = (b1 * b1 + v1)[:, :, None]
     k22 = (b2 * b2 + v2)[:, None, :]
     k12 = b1[:, :, None] * b2[:, None, :]
@@ -776,11 +793,11 @@ def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0
     def evaluate(p1, p2, idx):
         # the whole batch's rows that need the level sums: its points times rows per point
         win = [(w[0], w[1], None if w[2] is None else w[2] * (idx.size // s1.size)) for w in windows]
-        b1, v1, h1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx], win[0])
-        b2, v2, h2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx], win[1])
-        lam, k11, k22, k12 = _lambda_max(b1, v1, h1, b2, v2, h2, None if wts is None else wts[idx],
-                                         m[idx], s1[idx], s2[idx], rho[idx])
-        return lam, (b1, b2, k11, k22, k12)
+        ch1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx], win[0])
+        ch2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx], win[1])
+        lam, k11, k22, k12 = _lambda_max(ch1, ch2, None if wts is None else wts[idx], m[idx],
+                                         _PerSample(s1[idx], s2[idx], rho[idx]))
+        return lam, (ch1[0], ch2[0], k11, k22, k12)
 
     nb = s1.size
     every = np.arange(nb)
@@ -1010,10 +1027,63 @@ def torus_coefficient(s1, s2, rho, m, *, table=False):
     return w
 
 
+@dataclass(frozen=True)
+class Readout:
+    """The read-out as the quantiser sees it, at a batch of points (arrays that broadcast).
+
+    Attributes
+    ----------
+    amplitude_min_v, amplitude_max_v : array_like
+        Envelope amplitude range at the ADC input. [V]
+    noise_v : array_like
+        Analog noise of channel 1's envelope estimate (channel 2: c times it). [V]
+    correlation, noise_ratio : array_like
+        r and c of the analog noise. [-]
+    bits, full_scale_v, enob_loss, samples_per_estimate : array_like
+        N [bit], FS [V], bits lost [bit], M [-].
+    dither_v : array_like
+        Extra Gaussian dither per sample, independent between the channels (the ADC's
+        own noise is such a dither). [V rms]
+    frequency_ratio, carrier_phase_rad : array_like
+        The sine scheme's f0/f_s and carrier phase [rad] (:func:`gyrocalc.chain.sine_phases`);
+        NaN ratio (the default) is the crest scheme.
+    """
+
+    amplitude_min_v: object
+    amplitude_max_v: object
+    noise_v: object
+    correlation: object
+    noise_ratio: object
+    bits: object
+    full_scale_v: object
+    enob_loss: object = 0.0
+    samples_per_estimate: object = 1
+    dither_v: object = 0.0
+    frequency_ratio: object = np.nan
+    carrier_phase_rad: object = 0.0
+
+    def flat(self) -> tuple["Readout", tuple]:
+        """The fields broadcast together and flattened (float), and their common shape."""
+        args = np.broadcast_arrays(*(np.asarray(getattr(self, f.name), dtype=float) for f in fields(Readout)))
+        return Readout(*(a.ravel() for a in args)), args[0].shape
+
+    def take(self, rows) -> "Readout":
+        """The points ``rows`` (a mask or indices) of a flat read-out."""
+        return Readout(*(getattr(self, f.name)[rows] for f in fields(Readout)))
+
+    @property
+    def lsb(self):
+        """The step 2 FS / 2^(N - enob_loss) of a flat read-out. [V]"""
+        return 2.0 * self.full_scale_v / np.exp2(self.bits - self.enob_loss)
+
+
 def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
                    full_scale_v, enob_loss=0.0, samples_per_estimate=1, dither_v=0.0, frequency_ratio=np.nan,
                    carrier_phase_rad=0.0, *, table=False, coarse=False):
     """Worst-case RMS angle error of the read-out over [A_min, A_max] and every angle.
+
+    The array front of :func:`worst_case`: the parameters are the fields of
+    :class:`Readout` in order (``channel_noise_ratio`` is c, ``adc_bits`` is N).
 
     Parameters
     ----------
@@ -1031,6 +1101,26 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     frequency_ratio, carrier_phase_rad : array_like
         The sine scheme's f0/f_s and carrier phase [rad] (:func:`gyrocalc.chain.sine_phases`);
         NaN ratio (the default) is the crest scheme.
+    table, coarse : bool
+        As :func:`worst_case`.
+
+    Returns
+    -------
+    ndarray
+        As :func:`worst_case`. [rad]
+    """
+    return worst_case(Readout(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
+                              full_scale_v, enob_loss, samples_per_estimate, dither_v, frequency_ratio,
+                              carrier_phase_rad), table=table, coarse=coarse)
+
+
+def worst_case(readout: Readout, *, table=False, coarse=False):
+    """Worst-case RMS angle error of a :class:`Readout` over [A_min, A_max] and every angle.
+
+    Parameters
+    ----------
+    readout : Readout
+        The points (fields broadcast; points sharing nothing are evaluated in one batch).
     table : bool
         Interpolate the coefficient from a table (:func:`torus_coefficient`) instead of
         searching each point: for large sweeps.
@@ -1042,7 +1132,8 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     ndarray
         The bound ``w LSB / A_min`` of :func:`torus_worst` (1 sigma RMS, bias
         included), raised where the samples can reach the clipping levels by the
-        clipped arc's bound at the amplitudes that reach them. [rad]
+        clipped arc's bound at the amplitudes that reach them; NaN where an input is
+        not finite or A_min <= 0. [rad]
 
     Notes
     -----
@@ -1050,78 +1141,94 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     classical coefficient sqrt(g lambda_max(S + I/12)) is exact and used directly
     (g = sum w_k^2: 1/M for the crest scheme). Elsewhere the crest scheme uses the torus
     bound and other schemes its chord extension (:func:`phases_bound_nodes`).
-    All arguments broadcast; points sharing nothing are evaluated in one batch.
     """
-    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (
-        amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits, full_scale_v,
-        enob_loss, samples_per_estimate, dither_v, frequency_ratio, carrier_phase_rad)))
-    shape = args[0].shape
-    a_min, a_max, n, r, c, bits, fs, loss, m, d, fr, ph = (a.ravel() for a in args)
-    valid = np.isfinite(np.stack([a_min, a_max, n, r, c, bits, fs, loss, m, d, ph])).all(axis=0) & (a_min > 0)
+    x, shape = readout.flat()
+    valid = np.isfinite(np.stack([getattr(x, f.name) for f in fields(Readout) if f.name != "frequency_ratio"])
+                        ).all(axis=0) & (x.amplitude_min_v > 0)
     if not valid.all():
-        out = np.full(a_min.size, np.nan)
+        out = np.full(x.amplitude_min_v.size, np.nan)
         if valid.any():
-            out[valid] = worst_case_rms(*(x[valid] for x in (a_min, a_max, n, r, c, bits, fs, loss, m, d, fr, ph)),
-                                        table=table, coarse=coarse)
+            out[valid] = worst_case(x.take(valid), table=table, coarse=coarse)
         return out.reshape(shape)
+    if np.isfinite(x.frequency_ratio).any():
+        return _worst_case_schemes(x, table, coarse).reshape(shape)
+    return _worst_case_crest(x, table, coarse).reshape(shape)
+
+
+def _worst_case_schemes(x: Readout, table, coarse):
+    """:func:`worst_case` of a flat read-out with sine schemes: one batch per scheme. [rad]"""
+    fr = x.frequency_ratio
     sine = np.isfinite(fr)
-    if sine.any():
-        out = np.empty(a_min.size)
-        crest = ~sine
-        if crest.any():
-            out[crest] = worst_case_rms(*(x[crest] for x in (a_min, a_max, n, r, c, bits, fs, loss, m, d)),
-                                        table=table, coarse=coarse)
-        keys = np.stack([m[sine], fr[sine], ph[sine]], axis=1)
-        rows = np.flatnonzero(sine)
-        _, inverse = np.unique(keys, axis=0, return_inverse=True)
-        inverse = np.ravel(inverse)
-        from .limits import check_sine_schemes
+    out = np.empty(fr.size)
+    crest = ~sine
+    if crest.any():
+        out[crest] = worst_case(replace(x.take(crest), frequency_ratio=np.nan, carrier_phase_rad=0.0),
+                                table=table, coarse=coarse)
+    keys = np.stack([x.samples_per_estimate[sine], fr[sine], x.carrier_phase_rad[sine]], axis=1)
+    rows = np.flatnonzero(sine)
+    _, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = np.ravel(inverse)
+    from .limits import check_sine_schemes
 
-        check_sine_schemes(int(inverse.max()) + 1)
-        for g in range(inverse.max() + 1):
-            sel = rows[inverse == g]
-            mm, rr, pp = keys[np.flatnonzero(inverse == g)[0]]
-            out[sel] = _worst_case_phases(_sine_phases_cached(int(mm), float(rr), float(pp)),
-                                          *(x[sel] for x in (a_min, a_max, n, r, c, bits, fs, loss, d)),
-                                          table=table, coarse=coarse)
-        return out.reshape(shape)
-    lsb = 2.0 * fs / np.exp2(bits - loss)
-    s1, s2, rho = _per_sample(n * np.sqrt(m) / lsb, d / lsb, r, c)
-    w = classical_w(s1, s2, rho, m)
-    rest = ~is_classical(s1, s2, rho)
+    check_sine_schemes(int(inverse.max()) + 1)
+    for g in range(inverse.max() + 1):
+        sel = rows[inverse == g]
+        mm, rr, pp = keys[np.flatnonzero(inverse == g)[0]]
+        out[sel] = _worst_case_phases(_sine_phases_cached(int(mm), float(rr), float(pp)), x.take(sel),
+                                      table=table, coarse=coarse)
+    return out
+
+
+def _worst_case_crest(x: Readout, table, coarse):
+    """:func:`worst_case` of a flat read-out, all crest scheme. [rad]"""
+    lsb = x.lsb
+    m = x.samples_per_estimate
+    ps = _per_sample(x.noise_v * np.sqrt(m) / lsb, x.dither_v / lsb, x.correlation, x.noise_ratio)
+    w = classical_w(ps.s1, ps.s2, ps.rho, m)
+    rest = ~is_classical(ps.s1, ps.s2, ps.rho)
     if np.any(rest):
-        w[rest] = (torus_worst(s1[rest], s2[rest], rho[rest], m[rest], coarse=True).w if coarse else
-                   torus_coefficient(s1[rest], s2[rest], rho[rest], m[rest], table=table))
+        w[rest] = (torus_worst(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], coarse=True).w if coarse else
+                   torus_coefficient(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], table=table))
+    return _with_clipping(w, ps, x, lsb, _CrestArcs(ps, x, lsb))
 
-    def arcs(sel):
+
+@dataclass(frozen=True)
+class _CrestArcs:
+    """The clipped arc's bound of crest-scheme rows (:func:`_clipping_arc`), one M at a time."""
+
+    ps: _PerSample
+    x: Readout
+    lsb: np.ndarray
+
+    def __call__(self, sel):
+        ps, x, lsb, m = self.ps, self.x, self.lsb, self.x.samples_per_estimate
         arc = np.empty(np.count_nonzero(sel))
         for mm in np.unique(m[sel]):
             k = m[sel] == mm
             rows = np.flatnonzero(sel)[k]
-            cmin, cmax = quantiser_levels(bits[rows], loss[rows])
-            arc[k] = _clipping_arc(s1[rows], s2[rows], mm, a_max[rows] / lsb[rows], cmin, cmax)
+            cmin, cmax = quantiser_levels(x.bits[rows], x.enob_loss[rows])
+            arc[k] = _clipping_arc(ps.s1[rows], ps.s2[rows], mm, x.amplitude_max_v[rows] / lsb[rows], cmin, cmax)
         return arc
 
-    return _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs).reshape(shape)
 
-
-def _per_sample(sp, dd, r, c):
+def _per_sample(sp, dd, r, c) -> _PerSample:
     """Per-sample noise of the two channels [LSB] and their correlation: analog noise sp
     (channel 2: c sp, correlated r) plus independent dither dd on each."""
     s1 = np.sqrt(sp * sp + dd * dd)
     s2 = np.sqrt((c * sp) ** 2 + dd * dd)
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = np.where((s1 > 0) & (s2 > 0), r * c * sp * sp / (s1 * s2), 0.0)
-    return s1, s2, rho
+    return _PerSample(s1, s2, rho)
 
 
-def _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs):
+def _with_clipping(w, ps: _PerSample, x: Readout, lsb, arcs):
     """``w LSB / A_min``, raised where the samples can reach the clipping levels by the
     clipped arc's bound (``arcs(mask)``: :func:`_clipping_arc` for those rows). [rad]"""
+    a_min, a_max = x.amplitude_min_v, x.amplitude_max_v
     out = w * lsb / a_min
-    cmin, cmax = quantiser_levels(bits, loss)
+    cmin, cmax = quantiser_levels(x.bits, x.enob_loss)
     u_max = a_max / lsb
-    reach = _WINDOW_SIGMAS * np.maximum(s1, s2) + 1.0
+    reach = _WINDOW_SIGMAS * np.maximum(ps.s1, ps.s2) + 1.0
     clip = u_max + reach > cmax + 0.5
     if np.any(clip):
         arc = arcs(clip)
@@ -1156,26 +1263,37 @@ def _sine_phases_cached(m: int, ratio: float, phase: float):
     return _PHASE_CACHE[key]
 
 
-def _worst_case_phases(cached, a_min, a_max, n, r, c, bits, fs, loss, d, *, table=False, coarse=False):
-    """:func:`worst_case_rms` for one scheme other than crest (its phases and chord nodes). [rad]"""
+def _worst_case_phases(cached, x: Readout, *, table=False, coarse=False):
+    """:func:`worst_case` for one scheme other than crest (its phases and chord nodes). [rad]"""
     phases, (m_nodes, a_nodes, gain, _) = cached
-    lsb = 2.0 * fs / np.exp2(bits - loss)
-    s1, s2, rho = _per_sample(n / math.sqrt(gain) / lsb, d / lsb, r, c)
-    w = classical_w(s1, s2, rho, 1.0 / gain)
-    rest = np.flatnonzero(~is_classical(s1, s2, rho))
+    lsb = x.lsb
+    ps = _per_sample(x.noise_v / math.sqrt(gain) / lsb, x.dither_v / lsb, x.correlation, x.noise_ratio)
+    w = classical_w(ps.s1, ps.s2, ps.rho, 1.0 / gain)
+    rest = np.flatnonzero(~is_classical(ps.s1, ps.s2, ps.rho))
     if rest.size:
         k = m_nodes.size
-        rs1, rs2, rrho = (np.repeat(x[rest], k) for x in (s1, s2, rho))
+        rs1, rs2, rrho = (np.repeat(v[rest], k) for v in (ps.s1, ps.s2, ps.rho))
         mm = np.tile(m_nodes, rest.size)
         tw = (torus_worst(rs1, rs2, rrho, mm, coarse=True).w if coarse else
               torus_coefficient(rs1, rs2, rrho, mm, table=table))
         w[rest] = np.sqrt((tw.reshape(rest.size, k) ** 2) @ a_nodes)
+    return _with_clipping(w, ps, x, lsb, _PhaseArcs(ps, x, lsb, phases))
 
-    def arcs(sel):
-        cmin, cmax = quantiser_levels(bits[sel], loss[sel])
-        return _clipping_arc(s1[sel], s2[sel], 1, a_max[sel] / lsb[sel], cmin, cmax, phases=phases)
 
-    return _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs)
+@dataclass(frozen=True)
+class _PhaseArcs:
+    """The clipped arc's bound of rows of one sine scheme (:func:`_clipping_arc` with its phases)."""
+
+    ps: _PerSample
+    x: Readout
+    lsb: np.ndarray
+    phases: object
+
+    def __call__(self, sel):
+        ps, x, lsb = self.ps, self.x, self.lsb
+        cmin, cmax = quantiser_levels(x.bits[sel], x.enob_loss[sel])
+        return _clipping_arc(ps.s1[sel], ps.s2[sel], 1, x.amplitude_max_v[sel] / lsb[sel], cmin, cmax,
+                             phases=self.phases)
 
 
 #: relative difference below which two angles' RMS errors are a tie (far above the
