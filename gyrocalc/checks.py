@@ -411,6 +411,88 @@ def design_noise_v(spec: Spec, design: Design) -> float:
     return spec.reference_v * 10.0 ** (spec.noise_floor[0] / 20.0)
 
 
+@dataclass(frozen=True)
+class _Forward:
+    """A design evaluated forward: the noise it gives and the angle error's models at it.
+
+    Attributes
+    ----------
+    noise_v : float
+        Analog noise of channel 1's estimate at the ADC. [V]
+    q_v, own_v, lsb_v : float
+        The estimate's independent noise (quantisation and the ADC's own) [V], the ADC's
+        own noise per sample [V rms], and the step [V].
+    per_sample_v : float
+        Per-sample noise at the quantiser, analog and the ADC's own. [V rms]
+    sigma_linear_rad, std_exact_rad, rms_exact_rad : float
+        (13) at the worst angle, and the exact std and RMS there (seed (3), (4)). [rad]
+    departure : float
+        Relative departure of the exact statistics from (13). [-]
+    quantiser_rad : float
+        The real quantiser's worst case over every angle and amplitude. [rad]
+    """
+
+    noise_v: float
+    q_v: float
+    own_v: float
+    lsb_v: float
+    per_sample_v: float
+    sigma_linear_rad: float
+    std_exact_rad: float
+    rms_exact_rad: float
+    departure: float
+    quantiser_rad: float
+
+    @property
+    def linear_ok(self) -> bool:
+        """The linear model (13) is within :data:`LINEAR_TOLERANCE` of the exact statistics."""
+        return self.departure <= LINEAR_TOLERANCE
+
+    @property
+    def factor(self) -> float:
+        """The real quantiser's worst case over the LSB/sqrt(12) model's. [-]"""
+        return self.quantiser_rad / self.sigma_linear_rad
+
+    @property
+    def dithered(self) -> bool:
+        """The per-sample noise dithers the quantiser (at least half an LSB)."""
+        return self.per_sample_v >= 0.5 * self.lsb_v
+
+
+def _forward(spec: Spec, design: Design) -> _Forward:
+    """Evaluate the design forward at the worst angle and through the real quantiser."""
+    from .budget import adc_sample_noise, channel_totals, lsb as lsb_of
+    from .errormodel import angle_error, noise_eigen_max, worst_case_angle
+    from .point import resolve
+    from .quantiser import Readout, worst_case
+
+    point = resolve(spec)
+    cv = point.converter
+    g, fs, loss = spec.front_end.gain, spec.full_scale_v, spec.adc.enob_loss
+    c, r = spec.channel_noise_ratio, spec.correlation
+    bits = design.adc_bits
+    n = design_noise_v(spec, design)
+    timing = spec.timing
+    gain_n = timing.noise_gain
+    own = float(np.nan_to_num(adc_sample_noise(bits, fs, loss, cv.noise_v, cv.noise_lsb, cv.snr_db)))
+    step = float(lsb_of(bits, fs, loss))
+    # the independent noise of an estimate: quantisation and the ADC's own noise
+    q = math.sqrt(gain_n * (step * step / 12.0 + own * own))
+    a_adc = g * spec.amplitude.min
+    s1, s2, rho = (float(x) for x in channel_totals(n, q, c, r))
+    lam = q * q + float(noise_eigen_max(n, c * n, r))        # lambda_max(S) = q^2 + n^2 lambda_R
+    sigma_lin = math.sqrt(lam) / a_adc                       # (13) at the worst angle
+    worst = float(worst_case_angle(1.0, c, r))
+    exact = angle_error(a_adc * math.sin(worst), a_adc * math.cos(worst), s1, s2, rho, method="exact")
+    std_e, rms_e = float(exact.std_rad), float(exact.rms_rad)
+    departure = max(abs(std_e / sigma_lin - 1.0), abs(rms_e / sigma_lin - 1.0))
+    quant = float(worst_case(Readout(a_adc, g * spec.amplitude.max, n, r, c, bits, fs, loss,
+                                     spec.adc.samples_per_estimate, own, timing.frequency_ratio,
+                                     timing.carrier_phase_rad)))
+    return _Forward(n, q, own, step, math.sqrt(n * n / gain_n + own * own), sigma_lin, std_e, rms_e, departure,
+                    quant)
+
+
 def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignReport:
     """Evaluate a design forward and run :data:`CHECKS`.
 
@@ -427,107 +509,99 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
     -------
     DesignReport
     """
-    from .budget import channel_totals, lsb as lsb_of, quantisation_noise
-    from .errormodel import angle_error, noise_eigen_max, worst_case_angle
+    fw = _forward(spec, design)
+    results = [_angle_check(spec, design, fw), _clipping_check(spec, fw), _linear_check(fw)]
+    results.extend(_term_checks(spec, design, design.adc_bits))
+    return DesignReport(source, tuple(results), fw.noise_v, "linear" if fw.linear_ok else "exact")
 
-    g = spec.front_end.gain
-    fs = spec.full_scale_v
-    m = spec.adc.samples_per_estimate
-    loss = spec.adc.enob_loss
-    c, r = spec.channel_noise_ratio, spec.correlation
-    bits = design.adc_bits
-    n = design_noise_v(spec, design)
-    timing = spec.timing
-    gain_n = timing.noise_gain
-    from .budget import adc_sample_noise, spec_arrays
 
-    sa = spec_arrays(spec)
-    own = float(np.nan_to_num(adc_sample_noise(bits, fs, loss, sa["adc_noise_v"], sa["adc_noise_lsb"],
-                                               sa["adc_snr_db"])))
-    step = float(lsb_of(bits, fs, loss))
-    # the independent noise of an estimate: quantisation and the ADC's own noise
-    q = math.sqrt(gain_n * (step * step / 12.0 + own * own))
-    a_adc = g * spec.amplitude.min
+@dataclass(frozen=True)
+class _NoiseVariance:
+    """The noise's variance (13) at an angle and amplitude: analog n (c n, correlated r)
+    plus the independent q per channel. [rad^2]"""
+
+    n: float
+    q: float
+    c: float
+    r: float
+
+    def __call__(self, alpha, amp):
+        n, q, c, r = self.n, self.q, self.c, self.r
+        s1q, s2q = n * n + q * q, c * c * n * n + q * q
+        u1, u2 = amp * np.sin(alpha), amp * np.cos(alpha)
+        return (s1q * u2 * u2 + s2q * u1 * u1 - 2.0 * r * c * n * n * u1 * u2) / amp ** 4
+
+
+def _angle_check(spec: Spec, design: Design, fw: _Forward) -> CheckResult:
+    """1. The angle error, through the real quantiser (exact in every noise regime)."""
     k = spec.target.level.k
-
-    s1, s2, rho = (float(x) for x in channel_totals(n, q, c, r))
-    lam = q * q + float(noise_eigen_max(n, c * n, r))        # lambda_max(S) = q^2 + n^2 lambda_R
-    sigma_lin = math.sqrt(lam) / a_adc                       # (13) at the worst angle
-    worst = float(worst_case_angle(1.0, c, r))
-    u1, u2 = a_adc * math.sin(worst), a_adc * math.cos(worst)
-    exact = angle_error(u1, u2, s1, s2, rho, method="exact")
-    std_e, rms_e = float(exact.std_rad), float(exact.rms_rad)
-    departure = max(abs(std_e / sigma_lin - 1.0), abs(rms_e / sigma_lin - 1.0))
-    linear_ok = departure <= LINEAR_TOLERANCE
-
-    results = []
-    # 1. angle error, through the real quantiser (exact in every noise regime)
-    from .quantiser import worst_case_rms
-
     target = spec.target_electrical_rad
     limit = target / 10.0 ** (design.margin / 20.0)
-    quant = float(worst_case_rms(a_adc, g * spec.amplitude.max, n, r, c, bits, fs, loss, m, own,
-                                 timing.frequency_ratio, timing.carrier_phase_rad))
-    factor = quant / sigma_lin                               # real quantiser over LSB/sqrt(12)
-    achieved = k * (quant if linear_ok else rms_e * factor)
-    level = spec.target.level.text
-    how = "" if linear_ok else (f" (exact statistics: the linear model is off by "
-                                f"{100 * departure:.3g} %, so k times the exact RMS is used)")
-    per_sample = math.sqrt(n * n / gain_n + own * own)
-    dithered = per_sample >= 0.5 * step
-    if not dithered:
-        how += (f"; the noise ({per_sample / step:.2g} LSB per sample) does not dither the quantiser, so the "
-                f"error is that of the real quantiser, {factor:.3g} times the LSB/sqrt(12) model's")
+    noise_part = fw.quantiser_rad if fw.linear_ok else fw.rms_exact_rad * fw.factor
+    achieved = k * noise_part
+    how = "" if fw.linear_ok else (f" (exact statistics: the linear model is off by "
+                                   f"{100 * fw.departure:.3g} %, so k times the exact RMS is used)")
+    if not fw.dithered:
+        how += (f"; the noise ({fw.per_sample_v / fw.lsb_v:.2g} LSB per sample) does not dither the quantiser, so "
+                f"the error is that of the real quantiser, {fw.factor:.3g} times the LSB/sqrt(12) model's")
     units = _design_terms(spec, design)
     if units:
-        from .systematics import combined_worst
-        from .contributors import combined_error
-
-        amps = g * np.geomspace(spec.amplitude.min, spec.amplitude.max, 9)
-        if dithered:
-            # at each angle: the terms' errors plus the noise's (13), with q the
-            # quantisation and ADC noise, combined before the worst case is taken
-            def noise_var(alpha, amp):
-                s1q, s2q = n * n + q * q, c * c * n * n + q * q
-                u1, u2 = amp * np.sin(alpha), amp * np.cos(alpha)
-                return (s1q * u2 * u2 + s2q * u1 * u1 - 2.0 * r * c * n * n * u1 * u2) / amp ** 4
-
-            total, at, total_rms = combined_worst(units, amps, noise_var)
-            combined = f"; with the design's {', '.join(u.name for u in units)} combined at each angle"
-        else:
-            # an undithered quantiser's error adds linearly (Minkowski) to the terms'
-            grid = np.arange(4096) * (2 * math.pi / 4096)
-            sys_worst = float(np.max(np.abs(combined_error(units, grid[None, :], amps[:, None]))))
-            total, total_rms = sys_worst + quant, math.nan
-            combined = (f"; plus the design's {', '.join(u.name for u in units)}, added linearly (worst "
-                        f"{format_angle(sys_worst)}) to the undithered quantiser's worst case")
-        achieved = k * max(total, quant if linear_ok else rms_e * factor)
+        total, total_rms, combined = _with_terms(spec, fw, units)
+        achieved = k * max(total, noise_part)
         how += combined + (f" (RMS over angles {format_angle(k * total_rms)})" if math.isfinite(total_rms) else "")
     req = f"target {format_angle(target)}" + (f" less {design.margin:g} dB margin = {format_angle(limit)}"
                                               if design.margin else "")
     ok = achieved <= limit
-    results.append(CheckResult(
+    return CheckResult(
         "angle_error", ok, achieved, limit, _ratio_db(limit, achieved), "rad",
-        f"worst-case error {format_angle(achieved)} ({level}) over every angle and A_min..A_max = "
+        f"worst-case error {format_angle(achieved)} ({spec.target.level.text}) over every angle and A_min..A_max = "
         f"{format_quantity(spec.amplitude.min, 'V')}..{format_quantity(spec.amplitude.max, 'V')} "
-        f"{'<=' if ok else '>'} {req}{how}"))
-    # 2. clipping
-    peak = g * spec.amplitude.max + CLIP_SIGMAS * per_sample
+        f"{'<=' if ok else '>'} {req}{how}")
+
+
+def _with_terms(spec: Spec, fw: _Forward, units) -> tuple:
+    """The worst case with the design's systematic terms: (worst [rad], RMS over angles [rad], text)."""
+    from .contributors import combined_error
+    from .systematics import combined_worst
+
+    g = spec.front_end.gain
+    amps = g * np.geomspace(spec.amplitude.min, spec.amplitude.max, 9)
+    names = ", ".join(u.name for u in units)
+    if fw.dithered:
+        # at each angle: the terms' errors plus the noise's (13), with q the
+        # quantisation and ADC noise, combined before the worst case is taken
+        noise_var = _NoiseVariance(fw.noise_v, fw.q_v, spec.channel_noise_ratio, spec.correlation)
+        total, _, total_rms = combined_worst(units, amps, noise_var)
+        return total, total_rms, f"; with the design's {names} combined at each angle"
+    # an undithered quantiser's error adds linearly (Minkowski) to the terms'
+    grid = np.arange(4096) * (2 * math.pi / 4096)
+    sys_worst = float(np.max(np.abs(combined_error(units, grid[None, :], amps[:, None]))))
+    return (sys_worst + fw.quantiser_rad, math.nan,
+            f"; plus the design's {names}, added linearly (worst {format_angle(sys_worst)}) to the undithered "
+            "quantiser's worst case")
+
+
+def _clipping_check(spec: Spec, fw: _Forward) -> CheckResult:
+    """2. The largest input with noise headroom against the full scale."""
+    fs = spec.full_scale_v
+    peak = spec.front_end.gain * spec.amplitude.max + CLIP_SIGMAS * fw.per_sample_v
     ok = peak <= fs
-    results.append(CheckResult(
+    return CheckResult(
         "clipping", ok, peak, fs, _ratio_db(fs, peak), "V",
         f"largest input G A_max + {CLIP_SIGMAS:g} sigma noise = {format_quantity(peak, 'V')} "
         f"{'<=' if ok else '>'} full scale {format_quantity(fs, 'V')}"
-        + ("" if ok else ": the ADC clips at the largest amplitude")))
-    # 4. linear model
-    results.append(CheckResult(
-        "linear_model", linear_ok, 100 * departure, 100 * LINEAR_TOLERANCE,
-        _ratio_db(LINEAR_TOLERANCE, departure), "%",
-        f"exact std {format_angle(std_e)}, rms {format_angle(rms_e)} vs linear {format_angle(sigma_lin)}: "
-        f"off by {100 * departure:.3g} % {'<=' if linear_ok else '>'} {100 * LINEAR_TOLERANCE:g} %"
-        + ("" if linear_ok else "; the angle_error check uses the exact statistics")))
-    results.extend(_term_checks(spec, design, bits))
-    return DesignReport(source, tuple(results), n, "linear" if linear_ok else "exact")
+        + ("" if ok else ": the ADC clips at the largest amplitude"))
+
+
+def _linear_check(fw: _Forward) -> CheckResult:
+    """4. The linear model (13) against the exact statistics."""
+    return CheckResult(
+        "linear_model", fw.linear_ok, 100 * fw.departure, 100 * LINEAR_TOLERANCE,
+        _ratio_db(LINEAR_TOLERANCE, fw.departure), "%",
+        f"exact std {format_angle(fw.std_exact_rad)}, rms {format_angle(fw.rms_exact_rad)} vs linear "
+        f"{format_angle(fw.sigma_linear_rad)}: off by {100 * fw.departure:.3g} % "
+        f"{'<=' if fw.linear_ok else '>'} {100 * LINEAR_TOLERANCE:g} %"
+        + ("" if fw.linear_ok else "; the angle_error check uses the exact statistics"))
 
 
 def _design_terms(spec, design):
