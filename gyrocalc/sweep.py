@@ -365,14 +365,53 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
     SpecError
         Located at the line of the offending sweep key.
     """
-    def fail(message, key=None, sub=None, value=None):
+    fail = _SweepErrors(where)
+    mode, keys = _mode_and_keys(spec, block, fail, max_points)
+    axes = [_axis(spec, key, block[key], fail) for key in keys]
+    if "noise_floor" not in keys and len(spec.noise_floor) > 1:
+        axes.append(_noise_floor_axis(spec, mode, where))
+    if mode == "zip":
+        _check_zip(axes, fail)
+    sweep = Sweep(spec, mode, tuple(axes), source)
+    if sweep.size > max_points:
+        raise fail(f"{sweep.size:.3g} points, more than the limit of {max_points:.3g} (MAX_POINTS); "
+                   "use fewer values or several sweeps")
+    _check_amplitudes(spec, axes, mode, fail)
+    if data is not None:
+        _validate_points(sweep, data, where)
+    return sweep
+
+
+@dataclass(frozen=True)
+class _SweepErrors:
+    """Makes the :class:`~gyrocalc.errors.SpecError` of a sweep key, located at its line."""
+
+    where: SourceMap
+
+    def __call__(self, message, key=None, sub=None, value=None) -> SpecError:
         path = ("sweep",) + ((key,) if key is not None else ()) + ((sub,) if sub is not None else ())
-        file, line = where.locate(path)
+        file, line = self.where.locate(path)
         name = "sweep" + (f".{key}" if key is not None else "")
         if sub is not None:
             name += f"[{sub}]" if isinstance(sub, int) else f".{sub}"
         return SpecError(message, file=file, line=line, key=name, value=value)
 
+
+@dataclass(frozen=True)
+class _KeyErrors:
+    """The errors of one sweep key's values: ``sub`` is an index (``"[i]"`` or int) or a range field."""
+
+    fail: _SweepErrors
+    key: str
+
+    def __call__(self, sub, message, value=None) -> SpecError:
+        if isinstance(sub, str) and sub.startswith("["):
+            sub = int(sub[1:-1])
+        return self.fail(message, self.key, sub, value)
+
+
+def _mode_and_keys(spec: Spec, block: object, fail: _SweepErrors, max_points: int) -> tuple[str, list]:
+    """The block's mode and swept keys; a huge grid refused from the ranges' lengths, before any value."""
     if not isinstance(block, dict):
         raise fail(f"expected a mapping of spec keys to lists or ranges, got {block!r}")
     mode = block.get("mode", "grid")
@@ -382,7 +421,7 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
     keys = [k for k in block if k != "mode"]
     if not keys:
         raise fail("a sweep needs at least one key to sweep (e.g. noise_floor: [-80 dB, -100 dB])")
-    if mode == "grid":  # refuse a huge grid from the ranges' lengths, before making any value
+    if mode == "grid":
         counts = [range_count(block[k], _parse_kind(k))
                   for k in keys if k in SWEEPABLE and block[k] is not None]
         counts = [c for c in counts if c is not None]
@@ -390,103 +429,110 @@ def build_sweep(spec: Spec, block: object, where: SourceMap, data: dict | None =
         if math.prod(counts) > max_points:
             raise fail(f"{math.prod(counts):.3g} points, more than the limit of {max_points:.3g} "
                        "(MAX_POINTS); use fewer values or several sweeps")
-    axes = []
-    for key in keys:
-        raw = block[key]
-        if key not in SWEEPABLE:
-            known = ", ".join(SWEEPABLE)
-            if key in _NOT_SWEEPABLE:
-                raise fail(f"cannot be swept (it is not a number); set it with --set and run one sweep "
-                           f"per value (sweepable keys: {known})", key)
-            raise fail(f"unknown sweep key{_did_you_mean(key, list(SWEEPABLE) + ['mode'])} "
-                       f"(sweepable keys: {known}, and mode)", key)
-        kind, domain, column = SWEEPABLE[key]
+    return mode, keys
 
-        def err(sub, message, value=None, key=key):
-            if isinstance(sub, str) and sub.startswith("["):
-                sub = int(sub[1:-1])
-            return fail(message, key, sub, value)
 
-        if raw is None:
-            raise fail("expected a list or a range {from, to, step | num}, got nothing", key)
-        if kind in ("number", "count"):
-            _plain_numbers(raw, err)
-        try:
-            values = parse_range(raw, _parse_kind(key), allow_log=True)
-        except KeyedValueError as exc:
-            raise err(exc.key, str(exc), exc.value) from None
-        except UnitError as exc:
-            raise fail(str(exc), key, value=raw) from None
-        arr = np.asarray(values, dtype=float)
-        ok = _domain_ok(domain, arr, spec)
-        if not ok.all():
-            i = int(np.argmin(ok))
-            sub = i if isinstance(raw, list) else None
-            raise fail(f"{_DOMAIN_TEXT[domain]}, got {_show(kind, arr[i])}"
-                       + ("" if sub is not None or arr.size == 1 else f" (value {i + 1} of {arr.size})"),
-                       key, sub)
-        if domain == "level" and not (np.abs(arr) <= MAX_LEVEL_DB).all():
-            i = int(np.argmax(np.abs(arr) > MAX_LEVEL_DB))
-            raise fail(f"a level must be within +-{MAX_LEVEL_DB:g} dB, got {arr[i]:g} dB", key,
-                       i if isinstance(raw, list) else None)
-        _check_values(key, kind, arr, raw, err)
-        log = isinstance(raw, dict) and raw.get("scale") == "log"
-        axes.append(SweepAxis(key, column, kind, tuple(float(v) for v in arr), log))
+def _axis(spec: Spec, key: str, raw: object, fail: _SweepErrors) -> SweepAxis:
+    """One swept key's values, parsed and checked as the key is checked in a spec."""
+    if key not in SWEEPABLE:
+        known = ", ".join(SWEEPABLE)
+        if key in _NOT_SWEEPABLE:
+            raise fail(f"cannot be swept (it is not a number); set it with --set and run one sweep "
+                       f"per value (sweepable keys: {known})", key)
+        raise fail(f"unknown sweep key{_did_you_mean(key, list(SWEEPABLE) + ['mode'])} "
+                   f"(sweepable keys: {known}, and mode)", key)
+    kind, domain, column = SWEEPABLE[key]
+    err = _KeyErrors(fail, key)
+    if raw is None:
+        raise fail("expected a list or a range {from, to, step | num}, got nothing", key)
+    if kind in ("number", "count"):
+        _plain_numbers(raw, err)
+    try:
+        values = parse_range(raw, _parse_kind(key), allow_log=True)
+    except KeyedValueError as exc:
+        raise err(exc.key, str(exc), exc.value) from None
+    except UnitError as exc:
+        raise fail(str(exc), key, value=raw) from None
+    arr = np.asarray(values, dtype=float)
+    _check_domain(spec, key, raw, arr, fail)
+    _check_values(key, kind, arr, raw, err)
+    log = isinstance(raw, dict) and raw.get("scale") == "log"
+    return SweepAxis(key, column, kind, tuple(float(v) for v in arr), log)
 
-    if "noise_floor" not in keys and len(spec.noise_floor) > 1:
-        if mode == "zip":
-            file, line = where.locate(("noise_floor",))
-            raise SpecError(f"the spec gives {len(spec.noise_floor)} noise floors; a zip sweep needs one "
-                            "(or add noise_floor to the sweep)", file=file, line=line, key="noise_floor")
-        axes.append(SweepAxis("noise_floor", "noise_floor_db", "level", tuple(spec.noise_floor)))
 
+def _check_domain(spec: Spec, key: str, raw: object, arr: np.ndarray, fail: _SweepErrors) -> None:
+    """Every value of a swept key within its domain (and a level within +-MAX_LEVEL_DB)."""
+    kind, domain, _ = SWEEPABLE[key]
+    ok = _domain_ok(domain, arr, spec)
+    if not ok.all():
+        i = int(np.argmin(ok))
+        sub = i if isinstance(raw, list) else None
+        raise fail(f"{_DOMAIN_TEXT[domain]}, got {_show(kind, arr[i])}"
+                   + ("" if sub is not None or arr.size == 1 else f" (value {i + 1} of {arr.size})"),
+                   key, sub)
+    if domain == "level" and not (np.abs(arr) <= MAX_LEVEL_DB).all():
+        i = int(np.argmax(np.abs(arr) > MAX_LEVEL_DB))
+        raise fail(f"a level must be within +-{MAX_LEVEL_DB:g} dB, got {arr[i]:g} dB", key,
+                   i if isinstance(raw, list) else None)
+
+
+def _noise_floor_axis(spec: Spec, mode: str, where: SourceMap) -> SweepAxis:
+    """The spec's several noise floors as an implicit last grid axis (an error in zip mode)."""
     if mode == "zip":
-        n0 = len(axes[0].values)
-        for a in axes[1:]:
-            if len(a.values) != n0:
-                raise fail(f"a zip sweep needs lists of equal length: {a.key} has {len(a.values)} values, "
-                           f"{axes[0].key} has {n0}", a.key)
-    sweep = Sweep(spec, mode, tuple(axes), source)
-    if sweep.size > max_points:
-        raise fail(f"{sweep.size:.3g} points, more than the limit of {max_points:.3g} (MAX_POINTS); "
-                   "use fewer values or several sweeps")
+        file, line = where.locate(("noise_floor",))
+        raise SpecError(f"the spec gives {len(spec.noise_floor)} noise floors; a zip sweep needs one "
+                        "(or add noise_floor to the sweep)", file=file, line=line, key="noise_floor")
+    return SweepAxis("noise_floor", "noise_floor_db", "level", tuple(spec.noise_floor))
 
-    # amplitude.min <= amplitude.max at every point (the only cross-key rule besides dBFS)
+
+def _check_zip(axes: list, fail: _SweepErrors) -> None:
+    """A zip sweep's lists have equal lengths."""
+    n0 = len(axes[0].values)
+    for a in axes[1:]:
+        if len(a.values) != n0:
+            raise fail(f"a zip sweep needs lists of equal length: {a.key} has {len(a.values)} values, "
+                       f"{axes[0].key} has {n0}", a.key)
+
+
+def _check_amplitudes(spec: Spec, axes: list, mode: str, fail: _SweepErrors) -> None:
+    """amplitude.min <= amplitude.max at every point (the only cross-key rule besides dBFS)."""
     by_key = {a.key: np.asarray(a.values) for a in axes}
-    if "amplitude.min" in by_key or "amplitude.max" in by_key:
-        lo = by_key.get("amplitude.min", np.array([spec.amplitude.min]))
-        hi = by_key.get("amplitude.max", np.array([spec.amplitude.max]))
-        if mode == "zip":
-            lo, hi = np.broadcast_arrays(lo, hi)
-            bad = np.flatnonzero(lo > hi)
-            pair = (lo[bad[0]], hi[bad[0]]) if bad.size else None
-        else:
-            pair = (lo.max(), hi.min()) if lo.max() > hi.min() else None
-        if pair is not None:
-            key = "amplitude.min" if "amplitude.min" in by_key else "amplitude.max"
-            raise fail(f"amplitude.min must be below amplitude.max at every point, got "
-                       f"{format_quantity(pair[0], 'V')} > {format_quantity(pair[1], 'V')}", key)
+    if "amplitude.min" not in by_key and "amplitude.max" not in by_key:
+        return
+    lo = by_key.get("amplitude.min", np.array([spec.amplitude.min]))
+    hi = by_key.get("amplitude.max", np.array([spec.amplitude.max]))
+    if mode == "zip":
+        lo, hi = np.broadcast_arrays(lo, hi)
+        bad = np.flatnonzero(lo > hi)
+        pair = (lo[bad[0]], hi[bad[0]]) if bad.size else None
+    else:
+        pair = (lo.max(), hi.min()) if lo.max() > hi.min() else None
+    if pair is not None:
+        key = "amplitude.min" if "amplitude.min" in by_key else "amplitude.max"
+        raise fail(f"amplitude.min must be below amplitude.max at every point, got "
+                   f"{format_quantity(pair[0], 'V')} > {format_quantity(pair[1], 'V')}", key)
 
-    # the whole spec, validated as solve validates it (the rules across keys), at the first
-    # and last points and at the points where the axes take their extremes
-    if data is not None:
-        lines = dict(where.lines)
-        for a in axes:
-            if ("sweep", a.key) in where.lines:
-                lines[tuple(a.key.split("."))] = where.lines[("sweep", a.key)]
-        point_where = SourceMap(where.file, lines)
-        by_kind = {a.key: a.kind for a in axes}
-        for name, idx in _checked_points(sweep):
-            trial = _with_values(data, {a.key: a.values[i] for a, i in zip(axes, idx)}, by_kind=by_kind)
-            try:
-                validate_spec(trial, point_where)
-            except SpecError as exc:
-                if name is None:
-                    name = "the sweep point " + ", ".join(f"{a.key} = {_show(a.kind, a.values[i])}"
-                                                          for a, i in zip(axes, idx))
-                raise SpecError(f"{exc.message} (at {name})", file=exc.file, line=exc.line, key=exc.key,
-                                value=exc.value) from None
-    return sweep
+
+def _validate_points(sweep: Sweep, data: dict, where: SourceMap) -> None:
+    """The whole spec, validated as solve validates it (the rules across keys), at the first
+    and last points and at the points where the axes take their extremes."""
+    axes = sweep.axes
+    lines = dict(where.lines)
+    for a in axes:
+        if ("sweep", a.key) in where.lines:
+            lines[tuple(a.key.split("."))] = where.lines[("sweep", a.key)]
+    point_where = SourceMap(where.file, lines)
+    by_kind = {a.key: a.kind for a in axes}
+    for name, idx in _checked_points(sweep):
+        trial = _with_values(data, {a.key: a.values[i] for a, i in zip(axes, idx)}, by_kind=by_kind)
+        try:
+            validate_spec(trial, point_where)
+        except SpecError as exc:
+            if name is None:
+                name = "the sweep point " + ", ".join(f"{a.key} = {_show(a.kind, a.values[i])}"
+                                                      for a, i in zip(axes, idx))
+            raise SpecError(f"{exc.message} (at {name})", file=exc.file, line=exc.line, key=exc.key,
+                            value=exc.value) from None
 
 
 #: a grid with at most this many corners (axes whose values are not all equal: 2^6) is
