@@ -259,11 +259,9 @@ def resolve(spec, values: dict | None = None, *, dithered: bool = True) -> Desig
     timing = _timing_arrays(spec, values)
     channels = _channels(spec, get, timing)
     return DesignPoint(_target(spec, get, timing, dithered), channels,
-                       Sampling(timing["samples_per_estimate"], timing["noise_gain"], timing["frequency_ratio"],
-                                timing["carrier_phase_rad"], timing["density_bandwidth_hz"],
-                                timing["sample_rate_hz"],
-                                get("front_end.bandwidth", np.nan if spec.front_end.bandwidth is None
-                                    else spec.front_end.bandwidth)),
+                       Sampling(*(_f(timing[n]) for n in _TIMING_NAMES[:-1]),
+                                _f(get("front_end.bandwidth", np.nan if spec.front_end.bandwidth is None
+                                       else spec.front_end.bandwidth))),
                        _converter(spec, get, timing, _full_scale(spec, get)))
 
 
@@ -284,7 +282,7 @@ def _target(spec, get, timing, dithered) -> Target:
                               get("sensor.angular_gain", spec.sensor.angular_gain))
     # with systematic terms listed the noise gets its share of the target only
     sigma = angle / spec.target.level.k * noise_factor(spec, dithered, get.values.get("systematics.share"))
-    return Target(sigma, np.asarray(spec.target.level.k, dtype=float), spec.target.angle)
+    return Target(_f(sigma), _f(spec.target.level.k), spec.target.angle)
 
 
 def _channels(spec, get, timing) -> Channels:
