@@ -366,16 +366,17 @@ class QuantiserErrors:
 
 def _columns(point, cl: _Classical, ex: dict) -> dict:
     """The output columns of :func:`budget` from the classical budget and the exact search."""
-    from .chain import nsd_of_noise, snr_of_noise
+    # the real quantiser may miss the target at any resolution (a clipping read-out)
+    feasible = cl.feasible & np.isfinite(ex["bits"])
+    return {**_angle_columns(point, cl, ex, feasible), **_converter_columns(point, cl, ex, feasible)}
 
+
+def _angle_columns(point, cl: _Classical, ex: dict, feasible) -> dict:
+    """The bits, sensitivity, noise floors and achieved errors of each point."""
     ch, sa, cv, t = point.channels, point.sampling, point.converter, point.target
     fs, loss, g_n, noise, lam_r = cv.full_scale_v, cv.enob_loss, sa.noise_gain, cl.noise, cl.lam_r
-    m_eff = 1.0 / g_n
     bits = ex["bits"]
-    # the real quantiser may miss the target at any resolution (a clipping read-out)
-    feasible = cl.feasible & np.isfinite(bits)
     q = 2.0 * fs / np.exp2(bits - loss) * np.sqrt(g_n / 12.0)
-    adc_now = adc_sample_noise(bits, fs, loss, cv.noise_v, cv.noise_lsb, cv.snr_db)
     achieved = ex["achieved"]
     ref = ch.reference_v
     limit_db = _db(cl.allowed / ref)
@@ -384,15 +385,6 @@ def _columns(point, cl: _Classical, ex: dict) -> dict:
     required_db = np.where(feasible, _db(ex["n_max"] / ref), np.where(cl.feasible_fe, limit_adc_db, limit_db))
     sens = ex["n_max"] / ch.gain
     dens_bw = np.where(np.isfinite(sa.density_bandwidth_hz), sa.density_bandwidth_hz, sa.bandwidth_hz)
-    # the largest ADC noise per sample (beside the quantisation) that still meets the
-    # target with these bits and this analog noise
-    step = lsb(bits, fs, loss)
-    adc_allowed = ex["adc_allowed"]
-    # where the front end alone leaves no room: the SNR any ADC would need
-    with np.errstate(invalid="ignore", divide="ignore"):
-        total_allowed = np.sqrt(np.maximum(cl.q_room2, 0.0) / g_n)
-        snr_required = np.where(feasible, snr_of_noise(adc_allowed, step, fs),
-                                np.where(cl.feasible_fe, 20.0 * np.log10(fs / np.sqrt(2.0) / total_allowed), np.nan))
     a_needed = np.where(ch.reference_scales_with_amplitude, np.nan,
                         noise * np.sqrt(lam_r) / (t.sigma_rad * ch.gain))
     return {
@@ -403,7 +395,7 @@ def _columns(point, cl: _Classical, ex: dict) -> dict:
         # NaN where no bits meet the target (the classical count may exist: a clipping read-out)
         "adc_bits_classical": np.where(feasible, cl.bits, np.nan),
         "ideal_snr_db": np.round(ideal_snr_db(bits), 2),
-        "lsb_v": step,
+        "lsb_v": lsb(bits, fs, loss),
         "quantisation_noise_v": q,
         "sensitivity_v": sens,
         "sensitivity_v_per_sqrt_hz": sens / np.sqrt(dens_bw),
@@ -414,6 +406,28 @@ def _columns(point, cl: _Classical, ex: dict) -> dict:
         "achieved_angle_error_rad": t.level_k * achieved,
         "floor_sigma_rad": noise * np.sqrt(lam_r) / ch.amplitude_min_adc_v,
         "amplitude_min_required_v": a_needed,
+    }
+
+
+def _converter_columns(point, cl: _Classical, ex: dict, feasible) -> dict:
+    """Dithering, the ADC's own noise (as it is and as allowed), the dither found, the limits."""
+    from .chain import nsd_of_noise, snr_of_noise
+
+    ch, sa, cv, t = point.channels, point.sampling, point.converter, point.target
+    fs, loss, g_n, noise = cv.full_scale_v, cv.enob_loss, sa.noise_gain, cl.noise
+    m_eff = 1.0 / g_n
+    bits = ex["bits"]
+    adc_now = adc_sample_noise(bits, fs, loss, cv.noise_v, cv.noise_lsb, cv.snr_db)
+    # the largest ADC noise per sample (beside the quantisation) that still meets the
+    # target with these bits and this analog noise
+    step = lsb(bits, fs, loss)
+    adc_allowed = ex["adc_allowed"]
+    # where the front end alone leaves no room: the SNR any ADC would need
+    with np.errstate(invalid="ignore", divide="ignore"):
+        total_allowed = np.sqrt(np.maximum(cl.q_room2, 0.0) / g_n)
+        snr_required = np.where(feasible, snr_of_noise(adc_allowed, step, fs),
+                                np.where(cl.feasible_fe, 20.0 * np.log10(fs / np.sqrt(2.0) / total_allowed), np.nan))
+    return {
         # the quantiser sees the per-sample noise n sqrt(M) (n is the noise of the
         # M-sample estimate); 1.0 / 0.0, NaN where infeasible (no ADC, so no question)
         "dithered": np.where(feasible, (np.sqrt(noise * noise * m_eff + adc_now * adc_now) >= 0.5 * step)
@@ -428,10 +442,9 @@ def _columns(point, cl: _Classical, ex: dict) -> dict:
         "dither_lsb": ex["dither_v"] / lsb(ex["dither_bits"], fs, loss),
         "achieved_with_dither_rad": t.level_k * ex["dither_achieved"],
         "allowed_noise_v": cl.allowed,
-        "noise_floor_limit_db": limit_db,
+        "noise_floor_limit_db": _db(cl.allowed / ch.reference_v),
         "adc_bits_noiseless_front_end": ex["bits_noiseless"],
     }
-
 
 
 def adc_sample_noise(bits, full_scale_v, enob_loss, adc_noise_v=0.0, adc_noise_lsb=0.0, adc_snr_db=np.nan):
@@ -714,6 +727,11 @@ TABLE_ABOVE_POINTS = 64
 def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     """Invert the worst-case angle error for every noise floor of a spec.
 
+    The spec is resolved into a design point and searched (:func:`spec_budget`), then
+    its figures are gathered: the requirements, one case per noise floor, the read-out's
+    and the gyro's figures, the exact statistics' pass or the linear model's check, the
+    warnings and the systematic terms' allocation.
+
     Parameters
     ----------
     spec : gyrocalc.spec.Spec
@@ -735,14 +753,32 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
         check_exact_floors(len(spec.noise_floor))      # before any work
     big = len(spec.noise_floor) > TABLE_ABOVE_POINTS
     out, linear_rule = spec_budget(spec, None, table=big, dither_search=not big)
+    req, cases = _chain_figures(spec, _requirements(spec, out), _cases(out))
+    if method == "exact":
+        req, cases = _exact_pass(spec, req, cases)
+        warnings = []
+    elif method == "linear":
+        warnings = _departure_warnings(spec, cases)
+    else:
+        raise ValueError(f"unknown method {method!r}; expected 'linear' or 'exact'")
+    warnings += _range_warnings(spec, cases)
+    return Solution(req, tuple(cases), tuple(warnings), source, method, spec.amplitude.max,
+                    _allocation(spec, cases, linear_rule))
+
+
+def _cases(out: dict) -> list:
+    """One :class:`Case` per design point of :func:`budget`'s columns."""
     shape = out["noise_floor_db"].shape
     cols = {k: np.broadcast_to(out[k], shape).ravel() for k in CASE_KEYS}
-    cases = [Case(**{k: _scalar(k, cols[k][i], bool(cols["feasible"][i])) for k in CASE_KEYS})
-             for i in range(out["noise_floor_db"].size)]
-    # the requirements do not depend on the noise floor
+    return [Case(**{k: _scalar(k, cols[k][i], bool(cols["feasible"][i])) for k in CASE_KEYS})
+            for i in range(out["noise_floor_db"].size)]
+
+
+def _requirements(spec, out: dict) -> Requirements:
+    """What the target demands (it does not depend on the noise floor)."""
     first = {k: np.ravel(out[k])[0] for k in ("allowed_noise_v", "noise_floor_limit_db",
                                               "adc_bits_noiseless_front_end")}
-    req = Requirements(
+    return Requirements(
         target_angle_error_rad=spec.target.angle_error,
         target_level=spec.target.level.text,
         level_k=spec.target.level.k,
@@ -757,24 +793,34 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
         noise_floor_limit_db=float(first["noise_floor_limit_db"]),
         adc_bits_noiseless_front_end=_scalar("adc_bits", first["adc_bits_noiseless_front_end"], True),
     )
-    req, cases = _chain_figures(spec, req, cases)
+
+
+def _exact_pass(spec, req: Requirements, cases: list) -> tuple:
+    """``--method exact``: every case and the noise-floor limit redone with the exact statistics."""
+    ex = _Exact(spec, req.allowed_noise_v)
+    cases = [_exact_case(spec, c, ex) for c in cases]
+    limit = ex.limit
+    limit_db = 20 * np.log10(limit / spec.reference_v) if np.isfinite(limit) else np.inf
+    req = replace(req, allowed_noise_v=float(limit), noise_floor_limit_db=float(limit_db),
+                  adc_bits_noiseless_front_end=ex.noiseless_bits(), worst_case_angle_rad=ex.worst_angle())
+    return req, cases
+
+
+def _departure_warnings(spec, cases: list) -> list:
+    """Where the linear model (13) is off by more than 1 % from the exact statistics."""
     warnings = []
-    if method == "exact":
-        ex = _Exact(spec, req.allowed_noise_v)
-        cases = [_exact_case(spec, c, ex) for c in cases]
-        limit = ex.limit
-        limit_db = 20 * np.log10(limit / spec.reference_v) if np.isfinite(limit) else np.inf
-        req = replace(req, allowed_noise_v=float(limit), noise_floor_limit_db=float(limit_db),
-                      adc_bits_noiseless_front_end=ex.noiseless_bits(), worst_case_angle_rad=ex.worst_angle())
-    elif method == "linear":
-        for c in cases:
-            dep = linear_model_departure(spec, c)
-            if dep is not None and abs(dep) > 0.01:
-                warnings.append(
-                    f"noise floor {c.noise_floor_db:g} dB: the linear model (13) is off by {100 * dep:+.1f} % "
-                    "from the exact statistics at this design point; use --method exact")
-    else:
-        raise ValueError(f"unknown method {method!r}; expected 'linear' or 'exact'")
+    for c in cases:
+        dep = linear_model_departure(spec, c)
+        if dep is not None and abs(dep) > 0.01:
+            warnings.append(
+                f"noise floor {c.noise_floor_db:g} dB: the linear model (13) is off by {100 * dep:+.1f} % "
+                "from the exact statistics at this design point; use --method exact")
+    return warnings
+
+
+def _range_warnings(spec, cases: list) -> list:
+    """Bits beyond any converter, and an ADC that clips or leaves too little noise headroom."""
+    warnings = []
     for c in cases:
         if c.feasible and c.adc_bits > MAX_PRACTICAL_BITS:
             warnings.append(
@@ -792,14 +838,18 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
             f"headroom below the full scale ({spec.full_scale_v:g} V"
             + (", the default gain * amplitude.max + 2 dB" if spec.adc.full_scale is None else "")
             + "): noise peaks clip; set adc.full_scale with headroom (`gyrocalc check` fails on this)")
-    budget = None
-    if spec.systematics is not None:
-        from .systematics import allocate
+    return warnings
 
-        idx = next((i for i, c in enumerate(cases) if c.feasible), None)
-        budget = allocate(spec, adc_bits=None if idx is None else cases[idx].adc_bits,
-                          dithered=True if idx is None else not bool(np.ravel(linear_rule)[idx]))
-    return Solution(req, tuple(cases), tuple(warnings), source, method, spec.amplitude.max, budget)
+
+def _allocation(spec, cases: list, linear_rule):
+    """The systematic terms' allocation at the first feasible case (None without terms)."""
+    if spec.systematics is None:
+        return None
+    from .systematics import allocate
+
+    idx = next((i for i, c in enumerate(cases) if c.feasible), None)
+    return allocate(spec, adc_bits=None if idx is None else cases[idx].adc_bits,
+                    dithered=True if idx is None else not bool(np.ravel(linear_rule)[idx]))
 
 
 def _finite(x):
@@ -852,7 +902,7 @@ def _chain_figures(spec, req, cases):
 LINEAR_SAFE_SIGMA_RAD = 0.01
 
 
-def exact_worst_rms(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles=90):
+def exact_worst_rms(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, *, n_angles=90):
     """Worst-case RMS angle error over the angle from the exact statistics. [rad]
 
     Per channel: analog noise n (channel 2: c n) with correlation r, plus independent
@@ -872,7 +922,7 @@ def exact_worst_rms(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation,
     """
     from .errormodel import angle_error
 
-    res = angle_error(*_angle_grid(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles),
+    res = angle_error(*_angle_grid(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles=n_angles),
                       method="exact")
     return res.rms_rad.max(axis=-1)
 
@@ -898,7 +948,7 @@ def channel_totals(noise_v, q_v, channel_noise_ratio, correlation):
     return s1, s2, r * c * n * n / (s1 * s2)
 
 
-def _angle_grid(amplitude_v, noise_v, q_v, c, r, n_angles):
+def _angle_grid(amplitude_v, noise_v, q_v, c, r, *, n_angles):
     """(u1, u2, s1, s2, rho) over angles in [0, pi) plus the linear worst angle (last axis)."""
     s1, s2, rho = channel_totals(np.asarray(noise_v, dtype=float)[..., None],
                                  np.asarray(q_v, dtype=float)[..., None], c, r)
@@ -906,7 +956,7 @@ def _angle_grid(amplitude_v, noise_v, q_v, c, r, n_angles):
     return amplitude_v * np.sin(a), amplitude_v * np.cos(a), s1, s2, rho
 
 
-def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles=48):
+def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, *, n_angles=48):
     """Worst-case (over the angle) probability that |error| <= t, exact distribution. [-]
 
     Same noise model and angle grid as :func:`exact_worst_rms`; the probability comes
@@ -914,7 +964,7 @@ def exact_worst_coverage(t_rad, amplitude_v, noise_v, q_v, channel_noise_ratio, 
     """
     from ._projected import exact_coverage
 
-    grid = _angle_grid(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles)
+    grid = _angle_grid(amplitude_v, noise_v, q_v, channel_noise_ratio, correlation, n_angles=n_angles)
     return exact_coverage(np.asarray(t_rad, dtype=float)[..., None], *grid).min(axis=-1)
 
 
@@ -1005,7 +1055,7 @@ class _Exact:
     def worst_angle(self) -> float:
         """Angle in [0, pi) of the largest exact RMS at the noise-floor limit. [rad]"""
         n = self.limit if np.isfinite(self.limit) else 1.0
-        u1, u2, s1, s2, rho = _angle_grid(self.a_adc, n, 0.0, self.c, self.r, 180)
+        u1, u2, s1, s2, rho = _angle_grid(self.a_adc, n, 0.0, self.c, self.r, n_angles=180)
         from .errormodel import angle_error
 
         rms = angle_error(u1, u2, s1, s2, rho, method="exact").rms_rad

@@ -247,7 +247,7 @@ def _window(s, clipped_reach=False):
     return half
 
 
-def _level_sums(u, s, cmin, cmax, window=0, rows=None):
+def _level_sums(u, s, cmin, cmax, *, window=0, rows=None):
     """Mean and variance [code, code^2] of clip(rint(u + s z)) by the level sum.
 
     ``u``, ``s``, ``cmin``, ``cmax`` broadcast; s > 0 where used (s = 0 handled by the
@@ -330,11 +330,11 @@ def sample_moments(u, s, cmin=-np.inf, cmax=np.inf, *, window=0, rows=None):
     var[classical] = s[classical] ** 2 + 1.0 / 12.0
     rest = ~(zero | classical)
     if np.any(rest):
-        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest], window, rows)
+        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest], window=window, rows=rows)
     return mean, var
 
 
-def _hermite_sums(u, s, cmin, cmax, nterms, window=0):
+def _hermite_sums(u, s, cmin, cmax, nterms, *, window=0):
     """Psi_n = sum over the thresholds near u of psi_n((t - u) / s), n < nterms.
 
     Shape ``u.shape + (nterms,)``; ``psi_n = phi He_n / sqrt(n!)`` by the stable
@@ -384,7 +384,7 @@ def _cross_classical(s1, s2, rho):
     return (s1 >= CLASSICAL_SIGMA_LSB) & (s2 >= CLASSICAL_SIGMA_LSB) & (lam_min >= _CLASSICAL_CROSS_LSB2)
 
 
-def sample_covariance(u1, u2, s1, s2, rho, cmin=-np.inf, cmax=np.inf):
+def sample_covariance(u1, u2, s1, s2, rho, *, cmin=-np.inf, cmax=np.inf):
     """Covariance of two quantised samples whose noises are correlated. [LSB^2]
 
     Cov[Q(u1 + s1 z1), Q(u2 + s2 z2)] / LSB^2 with corr(z1, z2) = rho (a scalar), both
@@ -462,7 +462,7 @@ def estimate_moments(u1, u2, s1, s2, rho, *, cmin=-np.inf, cmax=np.inf, phases=N
         m2 += sw * a2
         v1 += sw2 * b1
         v2 += sw2 * b2
-        cv += sw2 * sample_covariance(u1 * ck, u2 * ck, s1, s2, rho, cmin, cmax)
+        cv += sw2 * sample_covariance(u1 * ck, u2 * ck, s1, s2, rho, cmin=cmin, cmax=cmax)
     return m1, m2, v1, v2, cv
 
 
@@ -625,7 +625,7 @@ class _PerSample:
     rho: np.ndarray
 
 
-def _channel_on_grid(phi, s, m, nterms, need, windows=(0, 0, None)):
+def _channel_on_grid(phi, s, m, nterms, need, *, windows=(0, 0, None)):
     """b, v/M and the Hermite sums of one channel at positions phi (batch, G). [LSB]
 
     The Hermite sums (for the cross-covariance) only for the batch rows in ``need``;
@@ -641,7 +641,7 @@ def _channel_on_grid(phi, s, m, nterms, need, windows=(0, 0, None)):
         rows = phi[need]
         big = np.full(rows.size, np.inf)
         hs[need] = _hermite_sums(rows.ravel(), np.broadcast_to(s[need][:, None], rows.shape).ravel(), -big, big,
-                                 nterms, windows[1]).reshape(rows.shape + (nterms,))
+                                 nterms, window=windows[1]).reshape(rows.shape + (nterms,))
     return b, var / m[:, None], hs
 
 
@@ -793,8 +793,8 @@ def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0
     def evaluate(p1, p2, idx):
         # the whole batch's rows that need the level sums: its points times rows per point
         win = [(w[0], w[1], None if w[2] is None else w[2] * (idx.size // s1.size)) for w in windows]
-        ch1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx], win[0])
-        ch2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx], win[1])
+        ch1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx], windows=win[0])
+        ch2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx], windows=win[1])
         lam, k11, k22, k12 = _lambda_max(ch1, ch2, None if wts is None else wts[idx], m[idx],
                                          _PerSample(s1[idx], s2[idx], rho[idx]))
         return lam, (ch1[0], ch2[0], k11, k22, k12)
