@@ -725,31 +725,52 @@ def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1, *, coarse=
     rows = np.stack([s1, s2, rho, m], axis=1)
     uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
     if uniq.shape[0] < s1.size:
-        tw = _torus_worst_chunked(*(np.ascontiguousarray(uniq[:, k]) for k in range(4)), nterms, coarse)
+        tw = _torus_worst_chunked(*(np.ascontiguousarray(uniq[:, k]) for k in range(4)), _TorusSearch(nterms, coarse))
         inverse = np.ravel(inverse)
         return TorusWorst(*(getattr(tw, f.name)[inverse] for f in fields(TorusWorst)))
-    return _torus_worst_chunked(s1, s2, rho, m, nterms, coarse)
+    return _torus_worst_chunked(s1, s2, rho, m, _TorusSearch(nterms, coarse))
 
 
-def _torus_worst_chunked(s1, s2, rho, m, nterms, coarse):
-    # the search holds a few (points, G, G) grids and (points, G, nterms) Hermite sums:
-    # points are taken in chunks whose arrays stay within TORUS_CHUNK_BYTES, with the
-    # series length of the whole batch (the results do not depend on the chunking)
-    chunk = torus_chunk_points(s1, s2, nterms, coarse=coarse)
+@dataclass(frozen=True)
+class _TorusSearch:
+    """How a batch of the torus search runs: ``nterms`` series terms, the quick search
+    (``coarse``), and at least ``windows`` codes in each channel's level and Hermite sums
+    (see :func:`_channel_on_grid`)."""
+
+    nterms: int
+    coarse: bool
+    windows: tuple = ((0, 0, None), (0, 0, None))
+
+    @property
+    def grid(self) -> tuple:
+        """Uniform and graded positions per channel, and refinement rounds."""
+        return (16, 13, 2) if self.coarse else (_GRID_UNIFORM, _GRID_GRADED, 4)
+
+
+def _torus_worst_chunked(s1, s2, rho, m, search: _TorusSearch):
+    """:func:`torus_worst` of 1-D arrays, in chunks whose arrays stay within TORUS_CHUNK_BYTES.
+
+    The search holds a few (points, G, G) grids and (points, G, nterms) Hermite sums;
+    every chunk takes the series length and the sums' windows of the whole batch (the
+    results do not depend on the chunking).
+    """
+    nterms = search.nterms
+    chunk = torus_chunk_points(s1, s2, nterms, coarse=search.coarse)
     if s1.size > chunk:
         # the windows of the level and Hermite sums the whole batch would take
         need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
-
-        def windows(s):
-            level = s[(s > 0) & (s < CLASSICAL_SIGMA_LSB)]
-            return (_window(level) if level.size else 0,
-                    _window(s[need]) if nterms and need.any() else 0, level.size)
-
-        win = (windows(s1), windows(s2))
-        parts = [_torus_worst_batch(s1[i:i + chunk], s2[i:i + chunk], rho[i:i + chunk], m[i:i + chunk], nterms,
-                                    coarse, win) for i in range(0, s1.size, chunk)]
+        part = _TorusSearch(nterms, search.coarse, (_batch_windows(s1, need, nterms), _batch_windows(s2, need, nterms)))
+        parts = [_torus_worst_batch(s1[i:i + chunk], s2[i:i + chunk], rho[i:i + chunk], m[i:i + chunk], part)
+                 for i in range(0, s1.size, chunk)]
         return TorusWorst(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(TorusWorst)))
-    return _torus_worst_batch(s1, s2, rho, m, nterms, coarse)
+    return _torus_worst_batch(s1, s2, rho, m, search)
+
+
+def _batch_windows(s, need, nterms) -> tuple:
+    """The least windows of one channel's level and Hermite sums over a whole batch, and
+    how many of its points need the level sums."""
+    level = s[(s > 0) & (s < CLASSICAL_SIGMA_LSB)]
+    return (_window(level) if level.size else 0, _window(s[need]) if nterms and need.any() else 0, level.size)
 
 
 #: working memory of one chunk of the torus search (its largest arrays) [bytes]
@@ -770,39 +791,72 @@ def torus_chunk_points(s1, s2, nterms, *, coarse=False):
     return max(1, int(TORUS_CHUNK_BYTES // per_point))
 
 
-def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0, 0, None))):
-    """:func:`torus_worst` for one chunk of points (1-D arrays), ``nterms`` series terms,
-    at least ``windows`` codes in each channel's level and Hermite sums."""
-    if nterms:
-        n = np.arange(nterms, dtype=float)
-        with np.errstate(under="ignore"):
-            wts = rho[:, None] ** (n + 1.0) / (n + 1.0)
-    else:
-        wts = None
-    need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
+def _torus_worst_batch(s1, s2, rho, m, search: _TorusSearch):
+    """:func:`torus_worst` for one chunk of points (1-D arrays), as ``search`` says.
 
-    n_uniform, n_graded, rounds = (16, 13, 2) if coarse else (_GRID_UNIFORM, _GRID_GRADED, 4)
+    A tensor grid in each channel, then rounds of refinement around the three best
+    points (:func:`_refine_torus`), then the worst direction at the best
+    (:func:`_worst_direction`).
+    """
+    k = _TorusGrid.of(_PerSample(s1, s2, rho), m, search)
+    n_uniform, n_graded, rounds = search.grid
+    p1, p2 = _torus_grid(s1, n_uniform, n_graded), _torus_grid(s2, n_uniform, n_graded)
+    best1, best2 = _refine_torus(k, p1, p2, rounds)
+    return _worst_direction(k, best1, best2)
 
-    def grid(sc):
-        base = np.linspace(-0.5, 0.5, n_uniform, endpoint=False)
-        t = np.linspace(-7.0, 7.0, n_graded)
-        graded = 0.5 - np.minimum(sc, 0.5)[:, None] * t[None, :]
-        graded = (graded + 0.5) % 1.0 - 0.5
-        return np.concatenate([np.broadcast_to(base, (sc.size, base.size)), graded], axis=1)
 
-    def evaluate(p1, p2, idx):
+def _torus_grid(sc, n_uniform, n_graded):
+    """Positions (batch, G) of one channel: uniform, plus graded at the noise's scale
+    around the threshold (where the bias and the code-flip variance change fastest). [LSB]"""
+    base = np.linspace(-0.5, 0.5, n_uniform, endpoint=False)
+    t = np.linspace(-7.0, 7.0, n_graded)
+    graded = 0.5 - np.minimum(sc, 0.5)[:, None] * t[None, :]
+    graded = (graded + 0.5) % 1.0 - 0.5
+    return np.concatenate([np.broadcast_to(base, (sc.size, base.size)), graded], axis=1)
+
+
+@dataclass(frozen=True)
+class _TorusGrid:
+    """One batch of the torus search: its points and the series they need."""
+
+    ps: _PerSample
+    m: np.ndarray
+    search: _TorusSearch
+    need: np.ndarray
+    wts: object
+
+    @classmethod
+    def of(cls, ps: _PerSample, m, search: _TorusSearch) -> "_TorusGrid":
+        s1, s2, rho = ps.s1, ps.s2, ps.rho
+        if search.nterms:
+            n = np.arange(search.nterms, dtype=float)
+            with np.errstate(under="ignore"):
+                wts = rho[:, None] ** (n + 1.0) / (n + 1.0)
+        else:
+            wts = None
+        need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
+        return cls(ps, m, search, need, wts)
+
+    def evaluate(self, p1, p2, idx):
+        """lambda_max(K) at positions (rows, G1) x (rows, G2) of the points ``idx``, and K's parts."""
+        ps, m, nterms = self.ps, self.m, self.search.nterms
         # the whole batch's rows that need the level sums: its points times rows per point
-        win = [(w[0], w[1], None if w[2] is None else w[2] * (idx.size // s1.size)) for w in windows]
-        ch1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx], windows=win[0])
-        ch2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx], windows=win[1])
-        lam, k11, k22, k12 = _lambda_max(ch1, ch2, None if wts is None else wts[idx], m[idx],
-                                         _PerSample(s1[idx], s2[idx], rho[idx]))
+        win = [(w[0], w[1], None if w[2] is None else w[2] * (idx.size // ps.s1.size)) for w in self.search.windows]
+        ch1 = _channel_on_grid(p1, ps.s1[idx], m[idx], nterms, self.need[idx], windows=win[0])
+        ch2 = _channel_on_grid(p2, ps.s2[idx], m[idx], nterms, self.need[idx], windows=win[1])
+        lam, k11, k22, k12 = _lambda_max(ch1, ch2, None if self.wts is None else self.wts[idx], m[idx],
+                                         _PerSample(ps.s1[idx], ps.s2[idx], ps.rho[idx]))
         return lam, (ch1[0], ch2[0], k11, k22, k12)
 
+
+def _refine_torus(k: _TorusGrid, p1, p2, rounds):
+    """The largest lambda_max: the grid's three best points refined ``rounds`` times on a
+    9 x 9 grid, each round 4 times finer. Returns the positions of the best. [LSB]"""
+    s1, s2 = k.ps.s1, k.ps.s2
+    n_uniform, n_graded, _ = k.search.grid
     nb = s1.size
     every = np.arange(nb)
-    p1, p2 = grid(s1), grid(s2)
-    lam, _ = evaluate(p1, p2, every)
+    lam, _ = k.evaluate(p1, p2, every)
     g2 = lam.shape[2]
     flat = lam.reshape(nb, -1)
     ncand = 3
@@ -819,7 +873,7 @@ def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0
     for _ in range(rounds):
         q1 = (c1[:, None] + step1[:, None] * off + 0.5) % 1.0 - 0.5
         q2 = (c2[:, None] + step2[:, None] * off + 0.5) % 1.0 - 0.5
-        lam_l, _ = evaluate(q1, q2, idx)
+        lam_l, _ = k.evaluate(q1, q2, idx)
         fl = lam_l.reshape(nb * ncand, -1)
         i = fl.argmax(axis=1)
         better = fl[rows, i] > cand_lam
@@ -829,9 +883,14 @@ def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0
         step1 = step1 / 4.0
         step2 = step2 / 4.0
     pick = cand_lam.reshape(nb, ncand).argmax(axis=1) + ncand * every
-    best1, best2 = c1[pick], c2[pick]
-    # the direction of the worst angle at the maximum: the eigenvector of K
-    lam, (b1, b2, k11, k22, k12) = evaluate(best1[:, None], best2[:, None], every)
+    return c1[pick], c2[pick]
+
+
+def _worst_direction(k: _TorusGrid, best1, best2) -> TorusWorst:
+    """The maximum at the best positions, the angle of its error direction (the
+    eigenvector of K) and the deterministic part's share there."""
+    every = np.arange(k.ps.s1.size)
+    lam, (b1, b2, k11, k22, k12) = k.evaluate(best1[:, None], best2[:, None], every)
     lam, k11, k22, k12 = lam[:, 0, 0], k11[:, 0, 0], k22[:, 0, 0], k12[:, 0, 0]
     b1, b2 = b1[:, 0], b2[:, 0]
     # eigenvector (x, y) of [[k11, k12], [k12, k22]] for lam; the error is (cos a e1 - sin a e2)
