@@ -505,6 +505,41 @@ class QuantisedError:
     rms_rad: np.ndarray
 
 
+def _scheme_noise(lsb, phases, samples_per_estimate, noise_v, sample_noise_v):
+    """The sampling scheme (crest of M by default) and the per-sample analog noise in LSB.
+
+    ``noise_v`` is the estimate's noise (divided by sqrt(g), the scheme's noise gain) or
+    ``sample_noise_v`` the per-sample noise (exactly one is given). [LSB]
+    """
+    if phases is None:
+        m = 1 if samples_per_estimate is None else int(samples_per_estimate)
+        phases = crest_phases(m)
+        if sample_noise_v is None:
+            sp = float(noise_v) * math.sqrt(m) / lsb         # noise_v / sqrt(g), g = 1/M
+    else:
+        phases = (np.asarray(phases[0], dtype=float), np.asarray(phases[1], dtype=float))
+        if samples_per_estimate is not None and int(samples_per_estimate) != phases[0].size:
+            raise ValueError(f"samples_per_estimate = {samples_per_estimate} differs from the "
+                             f"{phases[0].size} samples of phases")
+        if sample_noise_v is None:
+            sp = float(noise_v) / math.sqrt(noise_gain(phases)) / lsb
+    if sample_noise_v is not None:
+        sp = float(sample_noise_v) / lsb
+    return phases, sp
+
+
+def _with_adc_noise(sp, d, channel_noise_ratio, correlation):
+    """Per-sample noise of the two channels [LSB] and their correlation: analog sp (c sp,
+    correlated r) joined by the ADC noise d [LSB], independent per channel."""
+    if not (sp >= 0 and math.isfinite(sp) and d >= 0 and math.isfinite(d)):
+        raise ValueError("the noise standard deviations must be finite and >= 0")
+    s1, s2, rho = sp, channel_noise_ratio * sp, float(correlation)
+    if d > 0:
+        t1, t2 = math.hypot(s1, d), math.hypot(s2, d)
+        s1, s2, rho = t1, t2, rho * s1 * s2 / (t1 * t2)
+    return s1, s2, rho
+
+
 def angle_error_quantised(amplitude_v, alpha_rad, *, noise_v=None, correlation, channel_noise_ratio=1.0,
                           adc_bits, full_scale_v, enob_loss=0.0, samples_per_estimate=None, phases=None,
                           sample_noise_v=None, adc_noise_v=0.0):
@@ -552,27 +587,8 @@ def angle_error_quantised(amplitude_v, alpha_rad, *, noise_v=None, correlation, 
         raise ValueError("give exactly one of noise_v (the estimate's analog noise) and sample_noise_v "
                          "(the per-sample analog noise)")
     lsb = 2.0 * float(full_scale_v) / 2.0 ** (adc_bits - enob_loss)
-    if phases is None:
-        m = 1 if samples_per_estimate is None else int(samples_per_estimate)
-        phases = crest_phases(m)
-        if sample_noise_v is None:
-            sp = float(noise_v) * math.sqrt(m) / lsb         # noise_v / sqrt(g), g = 1/M
-    else:
-        phases = (np.asarray(phases[0], dtype=float), np.asarray(phases[1], dtype=float))
-        if samples_per_estimate is not None and int(samples_per_estimate) != phases[0].size:
-            raise ValueError(f"samples_per_estimate = {samples_per_estimate} differs from the "
-                             f"{phases[0].size} samples of phases")
-        if sample_noise_v is None:
-            sp = float(noise_v) / math.sqrt(noise_gain(phases)) / lsb
-    if sample_noise_v is not None:
-        sp = float(sample_noise_v) / lsb
-    d = float(adc_noise_v) / lsb
-    if not (sp >= 0 and math.isfinite(sp) and d >= 0 and math.isfinite(d)):
-        raise ValueError("the noise standard deviations must be finite and >= 0")
-    s1, s2, rho = sp, channel_noise_ratio * sp, float(correlation)
-    if d > 0:
-        t1, t2 = math.hypot(s1, d), math.hypot(s2, d)
-        s1, s2, rho = t1, t2, rho * s1 * s2 / (t1 * t2)
+    phases, sp = _scheme_noise(lsb, phases, samples_per_estimate, noise_v, sample_noise_v)
+    s1, s2, rho = _with_adc_noise(sp, float(adc_noise_v) / lsb, channel_noise_ratio, correlation)
     cmin, cmax = quantiser_levels(adc_bits, enob_loss)
     a = np.asarray(amplitude_v, dtype=float)
     alpha = np.asarray(alpha_rad, dtype=float)
