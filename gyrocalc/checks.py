@@ -308,7 +308,17 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
 
     where = where or SourceMap("<design>", {(): ("<design>", None)})
     data = copy.deepcopy(plain_data(data))
-    block = data.pop("design", None)
+    design = _design_block(data.pop("design", None), where)
+    # the spec part on its own, as written; a clipping design is judged, not refused
+    spec = validate_spec(data, where, allow_clipping=True)
+    lines = _apply_design(spec, design, data, where)
+    spec = _validate_designed(data, SourceMap(where.file, lines), design)
+    _check_offsets(spec, design, where)
+    return spec, design
+
+
+def _design_block(block, where: SourceMap) -> Design:
+    """The ``design`` block, validated (a SpecError at its line)."""
     if block is None:
         raise SpecError("no design: block; a design file is a spec plus e.g. "
                         "'design: {adc_bits: 18, noise_floor: -104 dB}'", file=where.file, line=1)
@@ -317,11 +327,14 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
         raise SpecError(f"expected a mapping with keys {', '.join(Design.model_fields)}, got {block!r}",
                         file=file, line=line, key="design")
     try:
-        design = Design.model_validate(block)
+        return Design.model_validate(block)
     except ValidationError as exc:
         raise translate_error(exc, block, where, root=Design, prefix=("design",)) from None
-    # the spec part on its own, as written; a clipping design is judged, not refused
-    spec = validate_spec(data, where, allow_clipping=True)
+
+
+def _apply_design(spec: Spec, design: Design, data: dict, where: SourceMap) -> dict:
+    """Set the design's gain, full scale and noise in the spec mapping ``data`` (in place);
+    the line map with the design's lines for the keys it set."""
     lines = dict(where.lines)
     if design.gain is not None:
         data.setdefault("front_end", {})["gain"] = design.gain
@@ -348,26 +361,34 @@ def design_from_mapping(data: dict, where: SourceMap | None = None) -> tuple[Spe
         file, line = where.locate(("noise_floor",))
         raise SpecError(f"the spec gives {len(spec.noise_floor)} noise floors; a design needs one: set "
                         "design.noise_floor (or design.noise_density)", file=file, line=line, key="noise_floor")
+    return lines
+
+
+def _validate_designed(data: dict, where: SourceMap, design: Design) -> Spec:
+    """The spec with the design applied; an error in a value the design set names the design's key."""
     try:
-        spec = validate_spec(data, SourceMap(where.file, lines), allow_clipping=True)
+        return validate_spec(data, where, allow_clipping=True)
     except SpecError as exc:
-        # an error in a value the design set names the design's key
         moved = {key: name for name, key in _SPEC_KEY_OF.items()} | {"noise_floor": "noise_floor"}
         name = moved.get(exc.key or "")
         if name is not None and getattr(design, name) is not None:
             raise SpecError(exc.message, file=exc.file, line=exc.line, key=f"design.{name}", value=exc.value) \
                 from None
         raise
-    if design.offset is not None:
-        for ch in ("channel_1", "channel_2"):
-            o = getattr(design.offset, ch)
-            if abs(o) >= spec.full_scale_v:
-                file, line = where.locate(("design", "offset", ch))
-                raise SpecError(f"an offset at the ADC must be below its full scale "
-                                f"({format_quantity(spec.full_scale_v, 'V')}): the converter would sit at one end, "
-                                f"got {format_quantity(o, 'V')}", file=file, line=line,
-                                key=f"design.offset.{ch}")
-    return spec, design
+
+
+def _check_offsets(spec: Spec, design: Design, where: SourceMap) -> None:
+    """An offset at the ADC below its full scale in each channel."""
+    if design.offset is None:
+        return
+    for ch in ("channel_1", "channel_2"):
+        o = getattr(design.offset, ch)
+        if abs(o) >= spec.full_scale_v:
+            file, line = where.locate(("design", "offset", ch))
+            raise SpecError(f"an offset at the ADC must be below its full scale "
+                            f"({format_quantity(spec.full_scale_v, 'V')}): the converter would sit at one end, "
+                            f"got {format_quantity(o, 'V')}", file=file, line=line,
+                            key=f"design.offset.{ch}")
 
 
 def load_design(path: str | Path, overrides=()) -> tuple[Spec, Design]:
