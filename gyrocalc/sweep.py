@@ -682,39 +682,61 @@ def _g_bytes(x: np.ndarray, out: np.ndarray) -> None:
     values leave the row empty; the last digit may differ from ``%.12g`` by one in rare
     half-way cases (double rounding), an error below 1e-11 relative.
     """
-    sig = DIGITS
     x = np.asarray(x, dtype=float)
     finite = np.isfinite(x)
     ax = np.abs(x)
     ax[~finite] = 0.0
     nz = ax > 0
+    e, m = _decimal(ax, nz)
+    digits = _ascii_digits(m)
+    _write_digits(out, digits, e, nz)
+    sci = ~((e >= -4) & (e < DIGITS)) & nz
+    if sci.any():
+        _write_exponent(out, e, sci)
+    out[:, 0] = (np.signbit(x) & nz) * np.uint8(_B["-"])
+    if not finite.all():
+        out[~finite] = 0
+
+
+def _mantissa(ax, e):
+    """The DIGITS-digit integer mantissa of |x| at decimal exponents ``e`` (as floats)."""
+    s = DIGITS - 1 - e                       # split the power: 10^s overflows for tiny ax
+    h = s // 2
+    return np.rint(ax * _POW10[h + _POW0] * _POW10[s - h + _POW0])
+
+
+def _decimal(ax, nz):
+    """Decimal exponent and DIGITS-digit mantissa of |x| (ax >= 0; nz: ax > 0)."""
     with np.errstate(divide="ignore"):
         e = np.floor(np.log10(np.where(nz, ax, 1.0))).astype(np.int64)
-    top = 10.0 ** (sig - 1)
-
-    def mantissa(e):
-        s = sig - 1 - e                      # split the power: 10^s overflows for tiny ax
-        h = s // 2
-        return np.rint(ax * _POW10[h + _POW0] * _POW10[s - h + _POW0])
-
-    m = mantissa(e)
+    top = 10.0 ** (DIGITS - 1)
+    m = _mantissa(ax, e)
     lo = nz & (m < top)                      # log10 rounded up: one decade too high
     if lo.any():
         e[lo] -= 1
-        m[lo] = mantissa(e)[lo]
+        m[lo] = _mantissa(ax, e)[lo]
     hi = m >= 10.0 * top                     # rounding carried into a new digit
     if hi.any():
         e[hi] += 1
         m[hi] = np.rint(m[hi] / 10.0)
+    return e, m
+
+
+def _ascii_digits(m):
+    """The mantissas' DIGITS ASCII digits, (n, DIGITS) uint8 (four 3-digit groups by table lookup)."""
     mi = m.astype(np.int64)
-    hi6, lo6 = np.divmod(mi, 1_000_000)      # 12 digits as four 3-digit groups (table lookup)
-    g = np.empty((x.size, 4), dtype=np.int32)
+    hi6, lo6 = np.divmod(mi, 1_000_000)
+    g = np.empty((m.size, 4), dtype=np.int32)
     g[:, 0], g[:, 1] = np.divmod(hi6.astype(np.int32), 1000)
     g[:, 2], g[:, 3] = np.divmod(lo6.astype(np.int32), 1000)
-    digits = _LUT3V[g].view(np.uint8).reshape(x.size, sig)          # ASCII digits
+    return _LUT3V[g].view(np.uint8).reshape(m.size, DIGITS)
+
+
+def _write_digits(out, digits, e, nz) -> None:
+    """The digits and decimal point of each row (and 0.000 before small fixed numbers)."""
+    sig = DIGITS
     last = sig - 1 - np.argmax(digits[:, ::-1] != _B["0"], axis=1)  # last non-zero digit
     nkeep = np.where(nz, last + 1, 1)
-
     fixed = (e >= -4) & (e < sig)
     p = np.where(fixed, e + 1, 1)            # digits before the decimal point
     q = _Q[:sig]
@@ -723,7 +745,6 @@ def _g_bytes(x: np.ndarray, out: np.ndarray) -> None:
     body[:, 0::2] = digits * (q < ndig[:, None])
     pp = np.where((p < nkeep) & (p >= 1), p - 1, -1)
     body[:, 1::2] = (q == pp[:, None]) * np.uint8(_B["."])
-
     small = fixed & (p <= 0)                 # 0.000ddd: "0." and -p zeros
     if small.any():
         lead = out[:, 1:6]
@@ -731,19 +752,17 @@ def _g_bytes(x: np.ndarray, out: np.ndarray) -> None:
         lead[small, 1] = _B["."]
         lead[:, 2:] = (small[:, None] & (_Q[:3] < (-p)[:, None])) * np.uint8(_B["0"])
 
-    sci = ~fixed & nz
-    if sci.any():
-        ae = np.abs(e[sci])
-        ex = np.empty((ae.size, 5), dtype=np.uint8)
-        ex[:, 0] = _B["e"]
-        ex[:, 1] = np.where(e[sci] < 0, _B["-"], _B["+"])
-        ex[:, 2] = np.where(ae >= 100, ae // 100 + _B["0"], 0)
-        ex[:, 3] = (ae // 10) % 10 + _B["0"]
-        ex[:, 4] = ae % 10 + _B["0"]
-        out[sci, 6 + 2 * sig:] = ex
-    out[:, 0] = (np.signbit(x) & nz) * np.uint8(_B["-"])
-    if not finite.all():
-        out[~finite] = 0
+
+def _write_exponent(out, e, sci) -> None:
+    """The exponent ``e+dd`` (or ``e-ddd``) of the rows ``sci`` in scientific notation."""
+    ae = np.abs(e[sci])
+    ex = np.empty((ae.size, 5), dtype=np.uint8)
+    ex[:, 0] = _B["e"]
+    ex[:, 1] = np.where(e[sci] < 0, _B["-"], _B["+"])
+    ex[:, 2] = np.where(ae >= 100, ae // 100 + _B["0"], 0)
+    ex[:, 3] = (ae // 10) % 10 + _B["0"]
+    ex[:, 4] = ae % 10 + _B["0"]
+    out[sci, 6 + 2 * DIGITS:] = ex
 
 
 _Q = np.arange(DIGITS)
