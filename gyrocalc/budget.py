@@ -23,7 +23,10 @@ and the noise-floor limit above which no ADC helps.
 The classical answer is a lower bound. The bits, sensitivity and achieved error come from
 the real quantiser's exact statistics (:mod:`gyrocalc.quantiser`): the smallest N whose
 exact worst case over every angle and amplitude meets the target, climbing from the
-classical N (:func:`_exact_quantiser`).
+classical N (:func:`gyrocalc.search.exact`, asking :class:`QuantiserErrors`).
+
+The design point comes resolved from the spec once (:func:`gyrocalc.point.resolve`):
+:func:`budget` takes that record; :func:`budget_arrays` is its keyword front.
 
 The functions are vectorised: every argument broadcasts, so a sweep is one call.
 """
@@ -44,6 +47,8 @@ __all__ = [
     "quantisation_noise",
     "lsb",
     "budget_arrays",
+    "budget",
+    "QuantiserErrors",
     "CASE_KEYS",
     "Requirements",
     "Case",
@@ -990,9 +995,12 @@ class _Exact:
         share = float(noise_factor(spec, True))
         self.sig = spec.target_sigma_rad * share
         # the read-out's factors: noise gain and sine phases, the ADC's own noise
-        sa = resolve(spec).keywords()
-        self._chain = {k: float(np.ravel(sa[k])[0]) for k in ("noise_gain", "frequency_ratio", "carrier_phase_rad",
-                                                              "adc_noise_v", "adc_noise_lsb", "adc_snr_db")}
+        p = resolve(spec)
+        sa, cv = p.sampling, p.converter
+        self._chain = {k: float(np.ravel(v)[0]) for k, v in (
+            ("noise_gain", sa.noise_gain), ("frequency_ratio", sa.frequency_ratio),
+            ("carrier_phase_rad", sa.carrier_phase_rad), ("adc_noise_v", cv.noise_v),
+            ("adc_noise_lsb", cv.noise_lsb), ("adc_snr_db", cv.snr_db))}
         self.a_adc = spec.front_end.gain * spec.amplitude.min
         self.a_max = spec.front_end.gain * spec.amplitude.max
         self.c, self.r = spec.channel_noise_ratio, spec.correlation

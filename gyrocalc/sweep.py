@@ -10,7 +10,7 @@ dotted spec keys to a list or a range::
       amplitude.min: {from: 10 mV, to: 1 V, num: 50, scale: log}
 
 Every point is one design case of :func:`gyrocalc.budget.solve`, evaluated by one
-vectorised call of :func:`gyrocalc.budget.budget_arrays` per chunk of points (never a
+vectorised call of :func:`gyrocalc.budget.budget` per chunk of points (never a
 Python loop over points). In ``grid`` mode the points are the cartesian product of the
 keys' values, the first key varying slowest (like nested loops, first key outermost);
 in ``zip`` mode the lists have equal lengths and point i takes the i-th value of each.
@@ -229,7 +229,7 @@ class Sweep:
 
 
 def _point_values(spec: Spec, vals: dict) -> dict:
-    """The swept values of a chunk as :func:`gyrocalc.budget.spec_arrays` takes them."""
+    """The swept values of a chunk as :func:`gyrocalc.point.resolve` takes them."""
     # a sweep of several spec noise floors puts them on an axis of their own
     if spec.front_end.noise_density is not None and "noise_floor" not in vals:
         return dict(vals)                             # the floor follows the density and the timing
