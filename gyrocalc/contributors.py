@@ -160,7 +160,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .chain import crest_phases, sine_phases
+from .stages.demodulator import crest_phases, sine_phases
 
 __all__ = [
     "Window",
@@ -230,14 +230,14 @@ class Window:
 
     @classmethod
     def sine(cls, samples_per_estimate: int, frequency_ratio: float, carrier_phase_rad: float = 0.0) -> "Window":
-        """The sine scheme of :func:`gyrocalc.chain.sine_phases` (same arguments)."""
+        """The sine scheme of :func:`gyrocalc.stages.demodulator.sine_phases` (same arguments)."""
         m = int(samples_per_estimate)
         theta = 2.0 * math.pi * np.mod(float(frequency_ratio) * np.arange(m, dtype=float), 1.0) + carrier_phase_rad
         return cls.of(theta, sine_phases(m, frequency_ratio, carrier_phase_rad)[1])
 
     @classmethod
     def crest(cls, samples_per_estimate: int, carrier_phase_rad: float = 0.0) -> "Window":
-        """The crest scheme (:func:`gyrocalc.chain.crest_phases`), instants at ``pi k + phi``."""
+        """The crest scheme (:func:`gyrocalc.stages.demodulator.crest_phases`), instants at ``pi k + phi``."""
         m = int(samples_per_estimate)
         return cls.of(math.pi * np.arange(m, dtype=float) + carrier_phase_rad, crest_phases(m)[1])
 

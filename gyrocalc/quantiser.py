@@ -98,11 +98,11 @@ Everything here is numpy only (no scipy), vectorised, and pure.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from .chain import crest_phases, noise_gain
+from .stages.demodulator import crest_phases, noise_gain
 
 __all__ = [
     "ndtr",
@@ -120,6 +120,8 @@ __all__ = [
     "worst_index",
     "torus_coefficient",
     "worst_case_rms",
+    "worst_case",
+    "Readout",
     "search_worst_angle",
     "CLASSICAL_SIGMA_LSB",
 ]
@@ -245,7 +247,7 @@ def _window(s, clipped_reach=False):
     return half
 
 
-def _level_sums(u, s, cmin, cmax, window=0, rows=None):
+def _level_sums(u, s, cmin, cmax, *, window=0, rows=None):
     """Mean and variance [code, code^2] of clip(rint(u + s z)) by the level sum.
 
     ``u``, ``s``, ``cmin``, ``cmax`` broadcast; s > 0 where used (s = 0 handled by the
@@ -328,11 +330,11 @@ def sample_moments(u, s, cmin=-np.inf, cmax=np.inf, *, window=0, rows=None):
     var[classical] = s[classical] ** 2 + 1.0 / 12.0
     rest = ~(zero | classical)
     if np.any(rest):
-        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest], window, rows)
+        mean[rest], var[rest] = _level_sums(u[rest], s[rest], cmin[rest], cmax[rest], window=window, rows=rows)
     return mean, var
 
 
-def _hermite_sums(u, s, cmin, cmax, nterms, window=0):
+def _hermite_sums(u, s, cmin, cmax, nterms, *, window=0):
     """Psi_n = sum over the thresholds near u of psi_n((t - u) / s), n < nterms.
 
     Shape ``u.shape + (nterms,)``; ``psi_n = phi He_n / sqrt(n!)`` by the stable
@@ -382,7 +384,7 @@ def _cross_classical(s1, s2, rho):
     return (s1 >= CLASSICAL_SIGMA_LSB) & (s2 >= CLASSICAL_SIGMA_LSB) & (lam_min >= _CLASSICAL_CROSS_LSB2)
 
 
-def sample_covariance(u1, u2, s1, s2, rho, cmin=-np.inf, cmax=np.inf):
+def sample_covariance(u1, u2, s1, s2, rho, *, cmin=-np.inf, cmax=np.inf):
     """Covariance of two quantised samples whose noises are correlated. [LSB^2]
 
     Cov[Q(u1 + s1 z1), Q(u2 + s2 z2)] / LSB^2 with corr(z1, z2) = rho (a scalar), both
@@ -460,7 +462,7 @@ def estimate_moments(u1, u2, s1, s2, rho, *, cmin=-np.inf, cmax=np.inf, phases=N
         m2 += sw * a2
         v1 += sw2 * b1
         v2 += sw2 * b2
-        cv += sw2 * sample_covariance(u1 * ck, u2 * ck, s1, s2, rho, cmin, cmax)
+        cv += sw2 * sample_covariance(u1 * ck, u2 * ck, s1, s2, rho, cmin=cmin, cmax=cmax)
     return m1, m2, v1, v2, cv
 
 
@@ -503,6 +505,41 @@ class QuantisedError:
     rms_rad: np.ndarray
 
 
+def _scheme_noise(lsb, phases, samples_per_estimate, noise_v, sample_noise_v):
+    """The sampling scheme (crest of M by default) and the per-sample analog noise in LSB.
+
+    ``noise_v`` is the estimate's noise (divided by sqrt(g), the scheme's noise gain) or
+    ``sample_noise_v`` the per-sample noise (exactly one is given). [LSB]
+    """
+    if phases is None:
+        m = 1 if samples_per_estimate is None else int(samples_per_estimate)
+        phases = crest_phases(m)
+        if sample_noise_v is None:
+            sp = float(noise_v) * math.sqrt(m) / lsb         # noise_v / sqrt(g), g = 1/M
+    else:
+        phases = (np.asarray(phases[0], dtype=float), np.asarray(phases[1], dtype=float))
+        if samples_per_estimate is not None and int(samples_per_estimate) != phases[0].size:
+            raise ValueError(f"samples_per_estimate = {samples_per_estimate} differs from the "
+                             f"{phases[0].size} samples of phases")
+        if sample_noise_v is None:
+            sp = float(noise_v) / math.sqrt(noise_gain(phases)) / lsb
+    if sample_noise_v is not None:
+        sp = float(sample_noise_v) / lsb
+    return phases, sp
+
+
+def _with_adc_noise(sp, d, channel_noise_ratio, correlation):
+    """Per-sample noise of the two channels [LSB] and their correlation: analog sp (c sp,
+    correlated r) joined by the ADC noise d [LSB], independent per channel."""
+    if not (sp >= 0 and math.isfinite(sp) and d >= 0 and math.isfinite(d)):
+        raise ValueError("the noise standard deviations must be finite and >= 0")
+    s1, s2, rho = sp, channel_noise_ratio * sp, float(correlation)
+    if d > 0:
+        t1, t2 = math.hypot(s1, d), math.hypot(s2, d)
+        s1, s2, rho = t1, t2, rho * s1 * s2 / (t1 * t2)
+    return s1, s2, rho
+
+
 def angle_error_quantised(amplitude_v, alpha_rad, *, noise_v=None, correlation, channel_noise_ratio=1.0,
                           adc_bits, full_scale_v, enob_loss=0.0, samples_per_estimate=None, phases=None,
                           sample_noise_v=None, adc_noise_v=0.0):
@@ -516,7 +553,7 @@ def angle_error_quantised(amplitude_v, alpha_rad, *, noise_v=None, correlation, 
     noise_v : float, optional
         Analog noise of channel 1's envelope estimate (the tool's noise floor); the
         per-sample noise is ``noise_v / sqrt(g)`` with the scheme's noise gain
-        ``g = sum_k w_k^2`` (:func:`gyrocalc.chain.noise_gain`), ``noise_v sqrt(M)``
+        ``g = sum_k w_k^2`` (:func:`gyrocalc.stages.demodulator.noise_gain`), ``noise_v sqrt(M)``
         for the crest scheme. Give exactly one of ``noise_v`` and ``sample_noise_v``.
         [V]
     correlation, channel_noise_ratio : float
@@ -550,27 +587,8 @@ def angle_error_quantised(amplitude_v, alpha_rad, *, noise_v=None, correlation, 
         raise ValueError("give exactly one of noise_v (the estimate's analog noise) and sample_noise_v "
                          "(the per-sample analog noise)")
     lsb = 2.0 * float(full_scale_v) / 2.0 ** (adc_bits - enob_loss)
-    if phases is None:
-        m = 1 if samples_per_estimate is None else int(samples_per_estimate)
-        phases = crest_phases(m)
-        if sample_noise_v is None:
-            sp = float(noise_v) * math.sqrt(m) / lsb         # noise_v / sqrt(g), g = 1/M
-    else:
-        phases = (np.asarray(phases[0], dtype=float), np.asarray(phases[1], dtype=float))
-        if samples_per_estimate is not None and int(samples_per_estimate) != phases[0].size:
-            raise ValueError(f"samples_per_estimate = {samples_per_estimate} differs from the "
-                             f"{phases[0].size} samples of phases")
-        if sample_noise_v is None:
-            sp = float(noise_v) / math.sqrt(noise_gain(phases)) / lsb
-    if sample_noise_v is not None:
-        sp = float(sample_noise_v) / lsb
-    d = float(adc_noise_v) / lsb
-    if not (sp >= 0 and math.isfinite(sp) and d >= 0 and math.isfinite(d)):
-        raise ValueError("the noise standard deviations must be finite and >= 0")
-    s1, s2, rho = sp, channel_noise_ratio * sp, float(correlation)
-    if d > 0:
-        t1, t2 = math.hypot(s1, d), math.hypot(s2, d)
-        s1, s2, rho = t1, t2, rho * s1 * s2 / (t1 * t2)
+    phases, sp = _scheme_noise(lsb, phases, samples_per_estimate, noise_v, sample_noise_v)
+    s1, s2, rho = _with_adc_noise(sp, float(adc_noise_v) / lsb, channel_noise_ratio, correlation)
     cmin, cmax = quantiser_levels(adc_bits, enob_loss)
     a = np.asarray(amplitude_v, dtype=float)
     alpha = np.asarray(alpha_rad, dtype=float)
@@ -614,7 +632,16 @@ class TorusWorst:
     bias_w: np.ndarray
 
 
-def _channel_on_grid(phi, s, m, nterms, need, windows=(0, 0, None)):
+@dataclass(frozen=True)
+class _PerSample:
+    """Per-sample noise of the two channels at the quantiser [LSB] and their correlation [-]."""
+
+    s1: np.ndarray
+    s2: np.ndarray
+    rho: np.ndarray
+
+
+def _channel_on_grid(phi, s, m, nterms, need, *, windows=(0, 0, None)):
     """b, v/M and the Hermite sums of one channel at positions phi (batch, G). [LSB]
 
     The Hermite sums (for the cross-covariance) only for the batch rows in ``need``;
@@ -630,12 +657,18 @@ def _channel_on_grid(phi, s, m, nterms, need, windows=(0, 0, None)):
         rows = phi[need]
         big = np.full(rows.size, np.inf)
         hs[need] = _hermite_sums(rows.ravel(), np.broadcast_to(s[need][:, None], rows.shape).ravel(), -big, big,
-                                 nterms, windows[1]).reshape(rows.shape + (nterms,))
+                                 nterms, window=windows[1]).reshape(rows.shape + (nterms,))
     return b, var / m[:, None], hs
 
 
-def _lambda_max(b1, v1, h1, b2, v2, h2, wts, m, s1, s2, rho):
-    """lambda_max(K) on the tensor grid (batch, G1, G2), and K's parts there."""
+def _lambda_max(ch1, ch2, wts, m, ps: _PerSample):
+    """lambda_max(K) on the tensor grid (batch, G1, G2), and K's parts there.
+
+    ``ch1``, ``ch2``: each channel's (b, v/M, Hermite sums) of :func:`_channel_on_grid`;
+    ``wts`` the series weights, ``m`` M and ``ps`` the per-sample noise of the batch.
+    """
+    (b1, v1, h1), (b2, v2, h2) = ch1, ch2
+    s1, s2, rho = ps.s1, ps.s2, ps.rho
     k11 = (b1 * b1 + v1)[:, :, None]
     k22 = (b2 * b2 + v2)[:, None, :]
     k12 = b1[:, :, None] * b2[:, None, :]
@@ -708,31 +741,52 @@ def torus_worst(s1, s2=None, correlation=0.0, samples_per_estimate=1, *, coarse=
     rows = np.stack([s1, s2, rho, m], axis=1)
     uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
     if uniq.shape[0] < s1.size:
-        tw = _torus_worst_chunked(*(np.ascontiguousarray(uniq[:, k]) for k in range(4)), nterms, coarse)
+        tw = _torus_worst_chunked(*(np.ascontiguousarray(uniq[:, k]) for k in range(4)), _TorusSearch(nterms, coarse))
         inverse = np.ravel(inverse)
         return TorusWorst(*(getattr(tw, f.name)[inverse] for f in fields(TorusWorst)))
-    return _torus_worst_chunked(s1, s2, rho, m, nterms, coarse)
+    return _torus_worst_chunked(s1, s2, rho, m, _TorusSearch(nterms, coarse))
 
 
-def _torus_worst_chunked(s1, s2, rho, m, nterms, coarse):
-    # the search holds a few (points, G, G) grids and (points, G, nterms) Hermite sums:
-    # points are taken in chunks whose arrays stay within TORUS_CHUNK_BYTES, with the
-    # series length of the whole batch (the results do not depend on the chunking)
-    chunk = torus_chunk_points(s1, s2, nterms, coarse=coarse)
+@dataclass(frozen=True)
+class _TorusSearch:
+    """How a batch of the torus search runs: ``nterms`` series terms, the quick search
+    (``coarse``), and at least ``windows`` codes in each channel's level and Hermite sums
+    (see :func:`_channel_on_grid`)."""
+
+    nterms: int
+    coarse: bool
+    windows: tuple = ((0, 0, None), (0, 0, None))
+
+    @property
+    def grid(self) -> tuple:
+        """Uniform and graded positions per channel, and refinement rounds."""
+        return (16, 13, 2) if self.coarse else (_GRID_UNIFORM, _GRID_GRADED, 4)
+
+
+def _torus_worst_chunked(s1, s2, rho, m, search: _TorusSearch):
+    """:func:`torus_worst` of 1-D arrays, in chunks whose arrays stay within TORUS_CHUNK_BYTES.
+
+    The search holds a few (points, G, G) grids and (points, G, nterms) Hermite sums;
+    every chunk takes the series length and the sums' windows of the whole batch (the
+    results do not depend on the chunking).
+    """
+    nterms = search.nterms
+    chunk = torus_chunk_points(s1, s2, nterms, coarse=search.coarse)
     if s1.size > chunk:
         # the windows of the level and Hermite sums the whole batch would take
         need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
-
-        def windows(s):
-            level = s[(s > 0) & (s < CLASSICAL_SIGMA_LSB)]
-            return (_window(level) if level.size else 0,
-                    _window(s[need]) if nterms and need.any() else 0, level.size)
-
-        win = (windows(s1), windows(s2))
-        parts = [_torus_worst_batch(s1[i:i + chunk], s2[i:i + chunk], rho[i:i + chunk], m[i:i + chunk], nterms,
-                                    coarse, win) for i in range(0, s1.size, chunk)]
+        part = _TorusSearch(nterms, search.coarse, (_batch_windows(s1, need, nterms), _batch_windows(s2, need, nterms)))
+        parts = [_torus_worst_batch(s1[i:i + chunk], s2[i:i + chunk], rho[i:i + chunk], m[i:i + chunk], part)
+                 for i in range(0, s1.size, chunk)]
         return TorusWorst(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(TorusWorst)))
-    return _torus_worst_batch(s1, s2, rho, m, nterms, coarse)
+    return _torus_worst_batch(s1, s2, rho, m, search)
+
+
+def _batch_windows(s, need, nterms) -> tuple:
+    """The least windows of one channel's level and Hermite sums over a whole batch, and
+    how many of its points need the level sums."""
+    level = s[(s > 0) & (s < CLASSICAL_SIGMA_LSB)]
+    return (_window(level) if level.size else 0, _window(s[need]) if nterms and need.any() else 0, level.size)
 
 
 #: working memory of one chunk of the torus search (its largest arrays) [bytes]
@@ -753,39 +807,72 @@ def torus_chunk_points(s1, s2, nterms, *, coarse=False):
     return max(1, int(TORUS_CHUNK_BYTES // per_point))
 
 
-def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0, 0, None))):
-    """:func:`torus_worst` for one chunk of points (1-D arrays), ``nterms`` series terms,
-    at least ``windows`` codes in each channel's level and Hermite sums."""
-    if nterms:
-        n = np.arange(nterms, dtype=float)
-        with np.errstate(under="ignore"):
-            wts = rho[:, None] ** (n + 1.0) / (n + 1.0)
-    else:
-        wts = None
-    need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
+def _torus_worst_batch(s1, s2, rho, m, search: _TorusSearch):
+    """:func:`torus_worst` for one chunk of points (1-D arrays), as ``search`` says.
 
-    n_uniform, n_graded, rounds = (16, 13, 2) if coarse else (_GRID_UNIFORM, _GRID_GRADED, 4)
+    A tensor grid in each channel, then rounds of refinement around the three best
+    points (:func:`_refine_torus`), then the worst direction at the best
+    (:func:`_worst_direction`).
+    """
+    k = _TorusGrid.of(_PerSample(s1, s2, rho), m, search)
+    n_uniform, n_graded, rounds = search.grid
+    p1, p2 = _torus_grid(s1, n_uniform, n_graded), _torus_grid(s2, n_uniform, n_graded)
+    best1, best2 = _refine_torus(k, p1, p2, rounds)
+    return _worst_direction(k, best1, best2)
 
-    def grid(sc):
-        base = np.linspace(-0.5, 0.5, n_uniform, endpoint=False)
-        t = np.linspace(-7.0, 7.0, n_graded)
-        graded = 0.5 - np.minimum(sc, 0.5)[:, None] * t[None, :]
-        graded = (graded + 0.5) % 1.0 - 0.5
-        return np.concatenate([np.broadcast_to(base, (sc.size, base.size)), graded], axis=1)
 
-    def evaluate(p1, p2, idx):
+def _torus_grid(sc, n_uniform, n_graded):
+    """Positions (batch, G) of one channel: uniform, plus graded at the noise's scale
+    around the threshold (where the bias and the code-flip variance change fastest). [LSB]"""
+    base = np.linspace(-0.5, 0.5, n_uniform, endpoint=False)
+    t = np.linspace(-7.0, 7.0, n_graded)
+    graded = 0.5 - np.minimum(sc, 0.5)[:, None] * t[None, :]
+    graded = (graded + 0.5) % 1.0 - 0.5
+    return np.concatenate([np.broadcast_to(base, (sc.size, base.size)), graded], axis=1)
+
+
+@dataclass(frozen=True)
+class _TorusGrid:
+    """One batch of the torus search: its points and the series they need."""
+
+    ps: _PerSample
+    m: np.ndarray
+    search: _TorusSearch
+    need: np.ndarray
+    wts: object
+
+    @classmethod
+    def of(cls, ps: _PerSample, m, search: _TorusSearch) -> "_TorusGrid":
+        s1, s2, rho = ps.s1, ps.s2, ps.rho
+        if search.nterms:
+            n = np.arange(search.nterms, dtype=float)
+            with np.errstate(under="ignore"):
+                wts = rho[:, None] ** (n + 1.0) / (n + 1.0)
+        else:
+            wts = None
+        need = (rho != 0) & (s1 > 0) & (s2 > 0) & ~_cross_classical(s1, s2, rho)
+        return cls(ps, m, search, need, wts)
+
+    def evaluate(self, p1, p2, idx):
+        """lambda_max(K) at positions (rows, G1) x (rows, G2) of the points ``idx``, and K's parts."""
+        ps, m, nterms = self.ps, self.m, self.search.nterms
         # the whole batch's rows that need the level sums: its points times rows per point
-        win = [(w[0], w[1], None if w[2] is None else w[2] * (idx.size // s1.size)) for w in windows]
-        b1, v1, h1 = _channel_on_grid(p1, s1[idx], m[idx], nterms, need[idx], win[0])
-        b2, v2, h2 = _channel_on_grid(p2, s2[idx], m[idx], nterms, need[idx], win[1])
-        lam, k11, k22, k12 = _lambda_max(b1, v1, h1, b2, v2, h2, None if wts is None else wts[idx],
-                                         m[idx], s1[idx], s2[idx], rho[idx])
-        return lam, (b1, b2, k11, k22, k12)
+        win = [(w[0], w[1], None if w[2] is None else w[2] * (idx.size // ps.s1.size)) for w in self.search.windows]
+        ch1 = _channel_on_grid(p1, ps.s1[idx], m[idx], nterms, self.need[idx], windows=win[0])
+        ch2 = _channel_on_grid(p2, ps.s2[idx], m[idx], nterms, self.need[idx], windows=win[1])
+        lam, k11, k22, k12 = _lambda_max(ch1, ch2, None if self.wts is None else self.wts[idx], m[idx],
+                                         _PerSample(ps.s1[idx], ps.s2[idx], ps.rho[idx]))
+        return lam, (ch1[0], ch2[0], k11, k22, k12)
 
+
+def _refine_torus(k: _TorusGrid, p1, p2, rounds):
+    """The largest lambda_max: the grid's three best points refined ``rounds`` times on a
+    9 x 9 grid, each round 4 times finer. Returns the positions of the best. [LSB]"""
+    s1, s2 = k.ps.s1, k.ps.s2
+    n_uniform, n_graded, _ = k.search.grid
     nb = s1.size
     every = np.arange(nb)
-    p1, p2 = grid(s1), grid(s2)
-    lam, _ = evaluate(p1, p2, every)
+    lam, _ = k.evaluate(p1, p2, every)
     g2 = lam.shape[2]
     flat = lam.reshape(nb, -1)
     ncand = 3
@@ -802,7 +889,7 @@ def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0
     for _ in range(rounds):
         q1 = (c1[:, None] + step1[:, None] * off + 0.5) % 1.0 - 0.5
         q2 = (c2[:, None] + step2[:, None] * off + 0.5) % 1.0 - 0.5
-        lam_l, _ = evaluate(q1, q2, idx)
+        lam_l, _ = k.evaluate(q1, q2, idx)
         fl = lam_l.reshape(nb * ncand, -1)
         i = fl.argmax(axis=1)
         better = fl[rows, i] > cand_lam
@@ -812,9 +899,14 @@ def _torus_worst_batch(s1, s2, rho, m, nterms, coarse, windows=((0, 0, None), (0
         step1 = step1 / 4.0
         step2 = step2 / 4.0
     pick = cand_lam.reshape(nb, ncand).argmax(axis=1) + ncand * every
-    best1, best2 = c1[pick], c2[pick]
-    # the direction of the worst angle at the maximum: the eigenvector of K
-    lam, (b1, b2, k11, k22, k12) = evaluate(best1[:, None], best2[:, None], every)
+    return c1[pick], c2[pick]
+
+
+def _worst_direction(k: _TorusGrid, best1, best2) -> TorusWorst:
+    """The maximum at the best positions, the angle of its error direction (the
+    eigenvector of K) and the deterministic part's share there."""
+    every = np.arange(k.ps.s1.size)
+    lam, (b1, b2, k11, k22, k12) = k.evaluate(best1[:, None], best2[:, None], every)
     lam, k11, k22, k12 = lam[:, 0, 0], k11[:, 0, 0], k22[:, 0, 0], k12[:, 0, 0]
     b1, b2 = b1[:, 0], b2[:, 0]
     # eigenvector (x, y) of [[k11, k12], [k12, k22]] for lam; the error is (cos a e1 - sin a e2)
@@ -845,7 +937,7 @@ def phases_bound_nodes(phases):
     Parameters
     ----------
     phases : (c, w)
-        Signal values and demodulation weights (:mod:`gyrocalc.chain`).
+        Signal values and demodulation weights (:mod:`gyrocalc.stages.demodulator`).
 
     Returns
     -------
@@ -1010,10 +1102,63 @@ def torus_coefficient(s1, s2, rho, m, *, table=False):
     return w
 
 
+@dataclass(frozen=True)
+class Readout:
+    """The read-out as the quantiser sees it, at a batch of points (arrays that broadcast).
+
+    Attributes
+    ----------
+    amplitude_min_v, amplitude_max_v : array_like
+        Envelope amplitude range at the ADC input. [V]
+    noise_v : array_like
+        Analog noise of channel 1's envelope estimate (channel 2: c times it). [V]
+    correlation, noise_ratio : array_like
+        r and c of the analog noise. [-]
+    bits, full_scale_v, enob_loss, samples_per_estimate : array_like
+        N [bit], FS [V], bits lost [bit], M [-].
+    dither_v : array_like
+        Extra Gaussian dither per sample, independent between the channels (the ADC's
+        own noise is such a dither). [V rms]
+    frequency_ratio, carrier_phase_rad : array_like
+        The sine scheme's f0/f_s and carrier phase [rad] (:func:`gyrocalc.stages.demodulator.sine_phases`);
+        NaN ratio (the default) is the crest scheme.
+    """
+
+    amplitude_min_v: object
+    amplitude_max_v: object
+    noise_v: object
+    correlation: object
+    noise_ratio: object
+    bits: object
+    full_scale_v: object
+    enob_loss: object = 0.0
+    samples_per_estimate: object = 1
+    dither_v: object = 0.0
+    frequency_ratio: object = np.nan
+    carrier_phase_rad: object = 0.0
+
+    def flat(self) -> tuple["Readout", tuple]:
+        """The fields broadcast together and flattened (float), and their common shape."""
+        args = np.broadcast_arrays(*(np.asarray(getattr(self, f.name), dtype=float) for f in fields(Readout)))
+        return Readout(*(a.ravel() for a in args)), args[0].shape
+
+    def take(self, rows) -> "Readout":
+        """The points ``rows`` (a mask or indices) of a flat read-out."""
+        return Readout(*(getattr(self, f.name)[rows] for f in fields(Readout)))
+
+    @property
+    def lsb(self):
+        """The step 2 FS / 2^(N - enob_loss) of a flat read-out. [V]"""
+        return 2.0 * self.full_scale_v / np.exp2(self.bits - self.enob_loss)
+
+
 def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
                    full_scale_v, enob_loss=0.0, samples_per_estimate=1, dither_v=0.0, frequency_ratio=np.nan,
                    carrier_phase_rad=0.0, *, table=False, coarse=False):
     """Worst-case RMS angle error of the read-out over [A_min, A_max] and every angle.
+
+    The array front of :func:`worst_case`: the parameters are the fields of
+    :class:`Readout` in order (``channel_noise_ratio`` is c, ``adc_bits`` is N).
 
     Parameters
     ----------
@@ -1029,8 +1174,28 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
         Extra Gaussian dither per sample, independent between the channels (the ADC's
         own noise is such a dither). [V rms]
     frequency_ratio, carrier_phase_rad : array_like
-        The sine scheme's f0/f_s and carrier phase [rad] (:func:`gyrocalc.chain.sine_phases`);
+        The sine scheme's f0/f_s and carrier phase [rad] (:func:`gyrocalc.stages.demodulator.sine_phases`);
         NaN ratio (the default) is the crest scheme.
+    table, coarse : bool
+        As :func:`worst_case`.
+
+    Returns
+    -------
+    ndarray
+        As :func:`worst_case`. [rad]
+    """
+    return worst_case(Readout(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
+                              full_scale_v, enob_loss, samples_per_estimate, dither_v, frequency_ratio,
+                              carrier_phase_rad), table=table, coarse=coarse)
+
+
+def worst_case(readout: Readout, *, table=False, coarse=False):
+    """Worst-case RMS angle error of a :class:`Readout` over [A_min, A_max] and every angle.
+
+    Parameters
+    ----------
+    readout : Readout
+        The points (fields broadcast; points sharing nothing are evaluated in one batch).
     table : bool
         Interpolate the coefficient from a table (:func:`torus_coefficient`) instead of
         searching each point: for large sweeps.
@@ -1042,7 +1207,8 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     ndarray
         The bound ``w LSB / A_min`` of :func:`torus_worst` (1 sigma RMS, bias
         included), raised where the samples can reach the clipping levels by the
-        clipped arc's bound at the amplitudes that reach them. [rad]
+        clipped arc's bound at the amplitudes that reach them; NaN where an input is
+        not finite or A_min <= 0. [rad]
 
     Notes
     -----
@@ -1050,78 +1216,94 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     classical coefficient sqrt(g lambda_max(S + I/12)) is exact and used directly
     (g = sum w_k^2: 1/M for the crest scheme). Elsewhere the crest scheme uses the torus
     bound and other schemes its chord extension (:func:`phases_bound_nodes`).
-    All arguments broadcast; points sharing nothing are evaluated in one batch.
     """
-    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (
-        amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits, full_scale_v,
-        enob_loss, samples_per_estimate, dither_v, frequency_ratio, carrier_phase_rad)))
-    shape = args[0].shape
-    a_min, a_max, n, r, c, bits, fs, loss, m, d, fr, ph = (a.ravel() for a in args)
-    valid = np.isfinite(np.stack([a_min, a_max, n, r, c, bits, fs, loss, m, d, ph])).all(axis=0) & (a_min > 0)
+    x, shape = readout.flat()
+    valid = np.isfinite(np.stack([getattr(x, f.name) for f in fields(Readout) if f.name != "frequency_ratio"])
+                        ).all(axis=0) & (x.amplitude_min_v > 0)
     if not valid.all():
-        out = np.full(a_min.size, np.nan)
+        out = np.full(x.amplitude_min_v.size, np.nan)
         if valid.any():
-            out[valid] = worst_case_rms(*(x[valid] for x in (a_min, a_max, n, r, c, bits, fs, loss, m, d, fr, ph)),
-                                        table=table, coarse=coarse)
+            out[valid] = worst_case(x.take(valid), table=table, coarse=coarse)
         return out.reshape(shape)
+    if np.isfinite(x.frequency_ratio).any():
+        return _worst_case_schemes(x, table, coarse).reshape(shape)
+    return _worst_case_crest(x, table, coarse).reshape(shape)
+
+
+def _worst_case_schemes(x: Readout, table, coarse):
+    """:func:`worst_case` of a flat read-out with sine schemes: one batch per scheme. [rad]"""
+    fr = x.frequency_ratio
     sine = np.isfinite(fr)
-    if sine.any():
-        out = np.empty(a_min.size)
-        crest = ~sine
-        if crest.any():
-            out[crest] = worst_case_rms(*(x[crest] for x in (a_min, a_max, n, r, c, bits, fs, loss, m, d)),
-                                        table=table, coarse=coarse)
-        keys = np.stack([m[sine], fr[sine], ph[sine]], axis=1)
-        rows = np.flatnonzero(sine)
-        _, inverse = np.unique(keys, axis=0, return_inverse=True)
-        inverse = np.ravel(inverse)
-        from .limits import check_sine_schemes
+    out = np.empty(fr.size)
+    crest = ~sine
+    if crest.any():
+        out[crest] = worst_case(replace(x.take(crest), frequency_ratio=np.nan, carrier_phase_rad=0.0),
+                                table=table, coarse=coarse)
+    keys = np.stack([x.samples_per_estimate[sine], fr[sine], x.carrier_phase_rad[sine]], axis=1)
+    rows = np.flatnonzero(sine)
+    _, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = np.ravel(inverse)
+    from .limits import check_sine_schemes
 
-        check_sine_schemes(int(inverse.max()) + 1)
-        for g in range(inverse.max() + 1):
-            sel = rows[inverse == g]
-            mm, rr, pp = keys[np.flatnonzero(inverse == g)[0]]
-            out[sel] = _worst_case_phases(_sine_phases_cached(int(mm), float(rr), float(pp)),
-                                          *(x[sel] for x in (a_min, a_max, n, r, c, bits, fs, loss, d)),
-                                          table=table, coarse=coarse)
-        return out.reshape(shape)
-    lsb = 2.0 * fs / np.exp2(bits - loss)
-    s1, s2, rho = _per_sample(n * np.sqrt(m) / lsb, d / lsb, r, c)
-    w = classical_w(s1, s2, rho, m)
-    rest = ~is_classical(s1, s2, rho)
+    check_sine_schemes(int(inverse.max()) + 1)
+    for g in range(inverse.max() + 1):
+        sel = rows[inverse == g]
+        mm, rr, pp = keys[np.flatnonzero(inverse == g)[0]]
+        out[sel] = _worst_case_phases(_sine_phases_cached(int(mm), float(rr), float(pp)), x.take(sel),
+                                      table=table, coarse=coarse)
+    return out
+
+
+def _worst_case_crest(x: Readout, table, coarse):
+    """:func:`worst_case` of a flat read-out, all crest scheme. [rad]"""
+    lsb = x.lsb
+    m = x.samples_per_estimate
+    ps = _per_sample(x.noise_v * np.sqrt(m) / lsb, x.dither_v / lsb, x.correlation, x.noise_ratio)
+    w = classical_w(ps.s1, ps.s2, ps.rho, m)
+    rest = ~is_classical(ps.s1, ps.s2, ps.rho)
     if np.any(rest):
-        w[rest] = (torus_worst(s1[rest], s2[rest], rho[rest], m[rest], coarse=True).w if coarse else
-                   torus_coefficient(s1[rest], s2[rest], rho[rest], m[rest], table=table))
+        w[rest] = (torus_worst(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], coarse=True).w if coarse else
+                   torus_coefficient(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], table=table))
+    return _with_clipping(w, ps, x, lsb, _CrestArcs(ps, x, lsb))
 
-    def arcs(sel):
+
+@dataclass(frozen=True)
+class _CrestArcs:
+    """The clipped arc's bound of crest-scheme rows (:func:`_clipping_arc`), one M at a time."""
+
+    ps: _PerSample
+    x: Readout
+    lsb: np.ndarray
+
+    def __call__(self, sel):
+        ps, x, lsb, m = self.ps, self.x, self.lsb, self.x.samples_per_estimate
         arc = np.empty(np.count_nonzero(sel))
         for mm in np.unique(m[sel]):
             k = m[sel] == mm
             rows = np.flatnonzero(sel)[k]
-            cmin, cmax = quantiser_levels(bits[rows], loss[rows])
-            arc[k] = _clipping_arc(s1[rows], s2[rows], mm, a_max[rows] / lsb[rows], cmin, cmax)
+            cmin, cmax = quantiser_levels(x.bits[rows], x.enob_loss[rows])
+            arc[k] = _clipping_arc(ps.s1[rows], ps.s2[rows], mm, x.amplitude_max_v[rows] / lsb[rows], cmin, cmax)
         return arc
 
-    return _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs).reshape(shape)
 
-
-def _per_sample(sp, dd, r, c):
+def _per_sample(sp, dd, r, c) -> _PerSample:
     """Per-sample noise of the two channels [LSB] and their correlation: analog noise sp
     (channel 2: c sp, correlated r) plus independent dither dd on each."""
     s1 = np.sqrt(sp * sp + dd * dd)
     s2 = np.sqrt((c * sp) ** 2 + dd * dd)
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = np.where((s1 > 0) & (s2 > 0), r * c * sp * sp / (s1 * s2), 0.0)
-    return s1, s2, rho
+    return _PerSample(s1, s2, rho)
 
 
-def _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs):
+def _with_clipping(w, ps: _PerSample, x: Readout, lsb, arcs):
     """``w LSB / A_min``, raised where the samples can reach the clipping levels by the
     clipped arc's bound (``arcs(mask)``: :func:`_clipping_arc` for those rows). [rad]"""
+    a_min, a_max = x.amplitude_min_v, x.amplitude_max_v
     out = w * lsb / a_min
-    cmin, cmax = quantiser_levels(bits, loss)
+    cmin, cmax = quantiser_levels(x.bits, x.enob_loss)
     u_max = a_max / lsb
-    reach = _WINDOW_SIGMAS * np.maximum(s1, s2) + 1.0
+    reach = _WINDOW_SIGMAS * np.maximum(ps.s1, ps.s2) + 1.0
     clip = u_max + reach > cmax + 0.5
     if np.any(clip):
         arc = arcs(clip)
@@ -1143,7 +1325,7 @@ PHASE_CACHE_SAMPLES = 2**24
 def _sine_phases_cached(m: int, ratio: float, phase: float):
     key = (m, ratio, phase)
     if key not in _PHASE_CACHE:
-        from .chain import sine_phases
+        from .stages.demodulator import sine_phases
 
         ph = sine_phases(m, ratio, phase)
         held = sum(k[0] for k in _PHASE_CACHE)
@@ -1156,26 +1338,37 @@ def _sine_phases_cached(m: int, ratio: float, phase: float):
     return _PHASE_CACHE[key]
 
 
-def _worst_case_phases(cached, a_min, a_max, n, r, c, bits, fs, loss, d, *, table=False, coarse=False):
-    """:func:`worst_case_rms` for one scheme other than crest (its phases and chord nodes). [rad]"""
+def _worst_case_phases(cached, x: Readout, *, table=False, coarse=False):
+    """:func:`worst_case` for one scheme other than crest (its phases and chord nodes). [rad]"""
     phases, (m_nodes, a_nodes, gain, _) = cached
-    lsb = 2.0 * fs / np.exp2(bits - loss)
-    s1, s2, rho = _per_sample(n / math.sqrt(gain) / lsb, d / lsb, r, c)
-    w = classical_w(s1, s2, rho, 1.0 / gain)
-    rest = np.flatnonzero(~is_classical(s1, s2, rho))
+    lsb = x.lsb
+    ps = _per_sample(x.noise_v / math.sqrt(gain) / lsb, x.dither_v / lsb, x.correlation, x.noise_ratio)
+    w = classical_w(ps.s1, ps.s2, ps.rho, 1.0 / gain)
+    rest = np.flatnonzero(~is_classical(ps.s1, ps.s2, ps.rho))
     if rest.size:
         k = m_nodes.size
-        rs1, rs2, rrho = (np.repeat(x[rest], k) for x in (s1, s2, rho))
+        rs1, rs2, rrho = (np.repeat(v[rest], k) for v in (ps.s1, ps.s2, ps.rho))
         mm = np.tile(m_nodes, rest.size)
         tw = (torus_worst(rs1, rs2, rrho, mm, coarse=True).w if coarse else
               torus_coefficient(rs1, rs2, rrho, mm, table=table))
         w[rest] = np.sqrt((tw.reshape(rest.size, k) ** 2) @ a_nodes)
+    return _with_clipping(w, ps, x, lsb, _PhaseArcs(ps, x, lsb, phases))
 
-    def arcs(sel):
-        cmin, cmax = quantiser_levels(bits[sel], loss[sel])
-        return _clipping_arc(s1[sel], s2[sel], 1, a_max[sel] / lsb[sel], cmin, cmax, phases=phases)
 
-    return _with_clipping(w, s1, s2, a_min, a_max, lsb, bits, loss, arcs)
+@dataclass(frozen=True)
+class _PhaseArcs:
+    """The clipped arc's bound of rows of one sine scheme (:func:`_clipping_arc` with its phases)."""
+
+    ps: _PerSample
+    x: Readout
+    lsb: np.ndarray
+    phases: object
+
+    def __call__(self, sel):
+        ps, x, lsb = self.ps, self.x, self.lsb
+        cmin, cmax = quantiser_levels(x.bits[sel], x.enob_loss[sel])
+        return _clipping_arc(ps.s1[sel], ps.s2[sel], 1, x.amplitude_max_v[sel] / lsb[sel], cmin, cmax,
+                             phases=self.phases)
 
 
 #: relative difference below which two angles' RMS errors are a tie (far above the

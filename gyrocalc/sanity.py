@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from .budget import ideal_snr_db
+from .stages.converter import ideal_snr_db
 from .errors import SpecError
 from .spec import MAX_ADC_BITS, SourceMap, Spec, check_dbfs
 

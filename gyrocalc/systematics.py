@@ -119,7 +119,7 @@ class SystematicBudget:
 
 
 def window_of(timing) -> ct.Window:
-    """The demodulation window's sums for a :class:`gyrocalc.chain.Timing`."""
+    """The demodulation window's sums for a :class:`gyrocalc.stages.demodulator.Timing`."""
     if timing.scheme == "sine":
         return ct.Window.sine(timing.samples_per_estimate, timing.frequency_ratio, timing.carrier_phase_rad)
     m = int(timing.samples_per_estimate)

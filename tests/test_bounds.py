@@ -235,7 +235,7 @@ _LARGE_M = textwrap.dedent("""\
 
 
 def test_clipped_arc_of_one_channel_equals_the_estimate_moments():
-    from gyrocalc.chain import sine_phases
+    from gyrocalc.stages.demodulator import sine_phases
 
     ph = sine_phases(500, 6e3 / 1e7, 0.3)
     u = np.linspace(20.0, 25.6, 7)[None, :] * np.ones((2, 1))
@@ -283,7 +283,7 @@ def test_large_m_sine_solve_is_one_line_exit_2(tmp_path):
 
 
 def test_clipped_arc_limit_leaves_a_coherent_scheme_alone():
-    from gyrocalc.chain import sine_phases
+    from gyrocalc.stages.demodulator import sine_phases
     from gyrocalc.errors import SpecError
 
     # the rows of the large-M solve at its arc: 6 bits, samples up to 25.6 LSB, s < 1.5 LSB
@@ -300,7 +300,7 @@ def test_clipped_arc_limit_leaves_a_coherent_scheme_alone():
 def test_sine_scheme_reduction_holds_few_arrays_of_m():
     import tracemalloc
 
-    from gyrocalc.chain import sine_phases
+    from gyrocalc.stages.demodulator import sine_phases
 
     m = 2**21                                          # 16 MB an array
     tracemalloc.start()

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gyrocalc.budget import budget_arrays, quantisation_noise, solve, spec_arrays
+from gyrocalc.budget import budget_arrays, solve, spec_arrays
+from gyrocalc.stages.converter import quantisation_noise
 from gyrocalc.errormodel import linear_variance
 from gyrocalc.spec import load_spec, validate_spec
 

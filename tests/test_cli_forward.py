@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from gyrocalc.budget import exact_worst_rms, quantisation_noise, solve
+from gyrocalc.budget import exact_worst_rms, solve
+from gyrocalc.stages.converter import quantisation_noise
 from gyrocalc.cli import main
 from gyrocalc.spec import load_spec
 

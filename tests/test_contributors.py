@@ -16,7 +16,7 @@ from dataclasses import FrozenInstanceError, fields, replace
 import numpy as np
 import pytest
 
-from gyrocalc.chain import crest_phases, noise_gain, sine_phases
+from gyrocalc.stages.demodulator import crest_phases, noise_gain, sine_phases
 from gyrocalc.contributors import (CONTRIBUTORS, INL_FITS, REGISTRY, ApertureJitter, CubicINL, GainMismatch,
                                    Offset, PhaseError, Skew, Window, combined_error, inl_c3_from_peak_lsb,
                                    inl_peak_lsb, linear_remainder_bound, over_angles, units_from_systematics)

@@ -276,7 +276,7 @@ def test_scan_worst_angle_takes_the_smaller_of_two_equally_bad_angles():
     """The README's sine example has two equally bad angles (135 and 315 deg); the scan
     returns the smaller however the last digits of their RMS errors fall (this CPU's
     round-off made it 315 deg before the tie-break)."""
-    from gyrocalc.chain import sine_phases
+    from gyrocalc.stages.demodulator import sine_phases
     from gyrocalc.quantiser import scan_worst_angle
 
     ph = sine_phases(32, 1.0 / 32, 0.0)  # 32 samples per carrier period

@@ -355,7 +355,7 @@ class Spec:
     # ---- derived values, SI, referred to the ADC input unless named otherwise -------------
     @property
     def timing(self):
-        """The resolved sampling and demodulation (:class:`gyrocalc.chain.Timing`)."""
+        """The resolved sampling and demodulation (:class:`gyrocalc.stages.demodulator.Timing`)."""
         return spec_timing(self)
 
     @property
@@ -385,8 +385,8 @@ class Spec:
 
 
 def spec_timing(spec):
-    """:func:`gyrocalc.chain.resolve_timing` of a spec's keys (KeyedValueError on a conflict)."""
-    from ..chain import ChainError, resolve_timing
+    """:func:`gyrocalc.stages.demodulator.resolve_timing` of a spec's keys (KeyedValueError on a conflict)."""
+    from ..stages.demodulator import ChainError, resolve_timing
 
     try:
         return resolve_timing(demodulation=spec.readout.demodulation,

@@ -159,7 +159,7 @@ def resolve(spec: Spec) -> Spec:
 
     The result has ``adc.samples_per_estimate`` set (1 by default) and ``noise_floor``
     a tuple of levels: where ``front_end.noise_density`` e_n is given, the envelope
-    estimate's noise at the ADC is ``G e_n sqrt(B_d)`` (:class:`gyrocalc.chain.Timing`),
+    estimate's noise at the ADC is ``G e_n sqrt(B_d)`` (:class:`gyrocalc.stages.demodulator.Timing`),
     stated in dB against ``noise_reference``. Idempotent.
     """
     from dataclasses import replace
