@@ -1,0 +1,56 @@
+"""``gyrocalc solve``: from an angle target to ADC bits and input-stage sensitivity."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import ExitStatus
+from .inputs import load
+from .options import FORMAT, OUTPUT, query_options, set_option
+from .outputs import output_format, warn, write_result
+
+
+@click.command("solve")
+@click.argument("spec_file", required=False, type=click.Path(dir_okay=False))
+@set_option("--set correlation=0.5 or --set 'noise_floor=[-80 dB, -100 dB]'")
+@query_options
+@click.option("--method", type=click.Choice(["linear", "exact"]), default="linear", show_default=True,
+              help="Invert the linear model (13) or the exact statistics (3), (4).")
+@FORMAT
+@OUTPUT
+def command(spec_file, overrides, method, fmt, output, **flags):
+    """From an angle target to ADC bits and input-stage sensitivity.
+
+    SPEC_FILE is a YAML spec (see `gyrocalc schema`; `-` reads it from standard input);
+    without one, the packaged default spec is used, or a spec built from the query flags
+    (--target, --amplitude, --noise-floor or --noise-density, and --correlation are then
+    required). The flags patch a spec file's keys.
+    """
+    from ..budget import CASE_KEYS, solve as solve_spec
+
+    fmt = output_format("solve", fmt, output, ("table", "json", "yaml", "csv"), "table")
+    spec, source, blocks, _ = load(spec_file, overrides, flags, extra_blocks=("sweep", "design"))
+    _notes(source, blocks)
+    sol = solve_spec(spec, source=source, method=method)
+    from ..report import solution_table
+
+    data = sol.as_dict()
+    write_result(fmt, output, table=lambda console: solution_table(sol, console), data=data,
+                 csv=lambda: (data["cases"], CASE_KEYS))
+    warn(sol.warnings)
+    from ..sanity import solve_warnings
+
+    warn(solve_warnings(sol))
+    return ExitStatus.OK
+
+
+def _notes(source: str, blocks: dict) -> None:
+    """The notes of a spec solved in part (a sweep: or design: block) or the packaged default."""
+    from ..spec import DEFAULT_SPEC
+
+    for name in blocks:
+        click.echo(f"note: solving the spec part; the {name}: block is for `gyrocalc "
+                   f"{'sweep' if name == 'sweep' else 'check'}`", err=True)
+    if source == DEFAULT_SPEC:
+        click.echo("note: no spec file given; using the packaged default spec "
+                   "(gyrocalc/data/default.yaml, the same as configs/hrg-baseline.yaml)", err=True)
