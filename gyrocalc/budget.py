@@ -994,14 +994,14 @@ class _Exact:
         """Exact-quantiser worst case over the classical one (first order). [-]"""
         if bits is None:
             return 1.0
-        from .quantiser import worst_case_rms
+        from .quantiser import Readout, worst_case
 
         spec, ch = self.spec, self._chain
         q = self.q(bits)
         classical = np.sqrt(q * q + n * n * self.lam_r) / self.a_adc
-        real = worst_case_rms(self.a_adc, self.a_max, n, self.r, self.c, bits, spec.full_scale_v,
-                              spec.adc.enob_loss, spec.adc.samples_per_estimate, self.own(bits),
-                              ch["frequency_ratio"], ch["carrier_phase_rad"])
+        real = worst_case(Readout(self.a_adc, self.a_max, n, self.r, self.c, bits, spec.full_scale_v,
+                                  spec.adc.enob_loss, spec.adc.samples_per_estimate, self.own(bits),
+                                  ch["frequency_ratio"], ch["carrier_phase_rad"]))
         return float(real / classical)
 
     def rms(self, n, bits):

@@ -273,11 +273,11 @@ def _chain(spec, design, adc_bits: int, nf: float) -> _Chain:
     timing = spec.timing
     phases = timing.phases()
     gain_n = timing.noise_gain
-    from .budget import adc_sample_noise, spec_arrays
+    from .point import resolve
+    from .stages.converter import adc_sample_noise
 
-    sa = spec_arrays(spec)
-    adc_noise = float(np.nan_to_num(adc_sample_noise(adc_bits, fs, loss, sa["adc_noise_v"], sa["adc_noise_lsb"],
-                                                     sa["adc_snr_db"])))
+    cv = resolve(spec).converter
+    adc_noise = float(np.nan_to_num(adc_sample_noise(adc_bits, fs, loss, cv.noise_v, cv.noise_lsb, cv.snr_db)))
     q = float(2 * fs / 2 ** (adc_bits - loss) * math.sqrt(gain_n / 12.0))
     chain = dict(noise_v=n, correlation=r, channel_noise_ratio=c, adc_bits=adc_bits, full_scale_v=fs,
                  enob_loss=loss, samples_per_estimate=m, phases=None if timing.scheme == "crest" else phases,
@@ -314,7 +314,7 @@ def _worst_angles(ch: _Chain, amps: np.ndarray, angles: int) -> _Grid:
     (searched at A_min and A_max, about a second each; amplitudes in between use the
     worst of the uniform angles by the prediction).
     """
-    from .quantiser import scan_worst_angle, search_worst_angle, worst_case_rms, worst_index
+    from .quantiser import Readout, scan_worst_angle, search_worst_angle, worst_case, worst_index
 
     chain, timing, phases = ch.kwargs, ch.timing, ch.phases
     n, r, c, adc_bits = chain["noise_v"], chain["correlation"], chain["channel_noise_ratio"], ch.adc_bits
@@ -329,8 +329,8 @@ def _worst_angles(ch: _Chain, amps: np.ndarray, angles: int) -> _Grid:
             alpha_w, rms_w = scan_worst_angle(float(amps[i]), phases=phases, adc_bits=adc_bits, full_scale_v=fs,
                                               enob_loss=loss, noise_v=n, correlation=r, channel_noise_ratio=c,
                                               adc_noise_v=adc_noise)
-            bound = float(worst_case_rms(amps[i], amps[i], n, r, c, adc_bits, fs, loss, m, adc_noise,
-                                         timing.frequency_ratio, timing.carrier_phase_rad))
+            bound = float(worst_case(Readout(amps[i], amps[i], n, r, c, adc_bits, fs, loss, m, adc_noise,
+                                             timing.frequency_ratio, timing.carrier_phase_rad)))
             worst[i] = (alpha_w, rms_w, bound)
     if ch.units:
         from .contributors import combined_error

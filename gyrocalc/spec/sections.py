@@ -381,7 +381,7 @@ class Spec:
 
 
 # The derived quantities as functions, so that a sweep can evaluate them on arrays of
-# swept values (gyrocalc.budget.spec_arrays) with the same rules as the properties.
+# swept values (gyrocalc.point.resolve) with the same rules as the properties.
 
 
 def spec_timing(spec):
