@@ -40,7 +40,7 @@ import numpy as np
 
 from .errormodel import noise_eigen_max, worst_case_angle
 from .search import MAX_BITS, fewest_bits, root_between, root_log
-from .stages.converter import adc_sample_noise, ideal_snr_db, lsb, quantisation_noise
+from .stages.converter import adc_sample_noise, ideal_snr_db, lsb
 
 __all__ = [
     "channel_totals",
