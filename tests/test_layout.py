@@ -7,6 +7,7 @@ or inside a function), so a lazy import that closes a circle counts as one too.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "gyrocalc"
@@ -130,3 +131,18 @@ def test_only_the_command_line_and_the_report_import_click_and_rich():
             continue
         banned = {"click"} if name == "gyrocalc.report" else {"click", "rich"}
         assert not _third_party(path) & banned, name
+
+
+def test_the_readme_layout_names_every_module():
+    """README's Layout draws the package: every module of the core, the spec and the
+    stages has its line (the command modules are drawn as one line)."""
+    readme = (PACKAGE.parent / "README.md").read_text(encoding="utf-8")
+    layout = readme.split("## Layout", 1)[1].split("\n## ", 1)[0]
+    named = set(re.findall(r"[\w]+\.py", layout))
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(PACKAGE)
+        if path.name in ("__init__.py", "__main__.py") or rel.parts[0] == "cli" or path.name.startswith("_samples"):
+            continue
+        assert path.name in named, f"README's Layout does not name gyrocalc/{rel}"
+    for folder in ("spec/", "stages/", "cli/"):
+        assert folder in layout
