@@ -295,7 +295,8 @@ class QuantiserErrors:
 
     def own_noise(self, bits, i):
         """The ADC's own per-sample noise at ``bits`` (NaN: no such ADC). [V rms]"""
-        return adc_sample_noise(bits, self.fs[i], self.loss[i], self.adc_v[i], self.adc_lsb[i], self.adc_snr[i])
+        return adc_sample_noise(bits, self.fs[i], self.loss[i], adc_noise_v=self.adc_v[i], adc_noise_lsb=self.adc_lsb[i],
+                                adc_snr_db=self.adc_snr[i])
 
     def independent_noise(self, bits, i):
         """Independent noise of an estimate: quantisation plus the ADC's own. [V]"""
@@ -334,8 +335,8 @@ class QuantiserErrors:
         sel = lambda x: x[i][ix]  # noqa: E731
         impossible = False
         if adc:
-            own = adc_sample_noise(bits, sel(self.fs), sel(self.loss), sel(self.adc_v), sel(self.adc_lsb),
-                                   sel(self.adc_snr))
+            own = adc_sample_noise(bits, sel(self.fs), sel(self.loss), adc_noise_v=sel(self.adc_v),
+                                   adc_noise_lsb=sel(self.adc_lsb), adc_snr_db=sel(self.adc_snr))
             # an SNR better than the resolution allows: that ADC does not exist
             impossible = np.isnan(own) & np.isfinite(bits)
             dither = np.sqrt(np.asarray(dither, dtype=float) ** 2 + np.nan_to_num(own) ** 2)
@@ -399,7 +400,7 @@ def _converter_columns(point, cl: _Classical, ex: dict, feasible) -> dict:
     fs, loss, g_n, noise = cv.full_scale_v, cv.enob_loss, sa.noise_gain, cl.noise
     m_eff = 1.0 / g_n
     bits = ex["bits"]
-    adc_now = adc_sample_noise(bits, fs, loss, cv.noise_v, cv.noise_lsb, cv.snr_db)
+    adc_now = adc_sample_noise(bits, fs, loss, adc_noise_v=cv.noise_v, adc_noise_lsb=cv.noise_lsb, adc_snr_db=cv.snr_db)
     # the largest ADC noise per sample (beside the quantisation) that still meets the
     # target with these bits and this analog noise
     step = lsb(bits, fs, loss)
@@ -980,8 +981,8 @@ class _Exact:
     def own(self, bits) -> float:
         """The ADC's own per-sample noise at ``bits`` (NaN: no such ADC). [V rms]"""
         ch, spec = self._chain, self.spec
-        return float(adc_sample_noise(bits, spec.full_scale_v, spec.adc.enob_loss, ch["adc_noise_v"],
-                                      ch["adc_noise_lsb"], ch["adc_snr_db"]))
+        return float(adc_sample_noise(bits, spec.full_scale_v, spec.adc.enob_loss, adc_noise_v=ch["adc_noise_v"],
+                                      adc_noise_lsb=ch["adc_noise_lsb"], adc_snr_db=ch["adc_snr_db"]))
 
     def q(self, bits):
         """The estimate's independent noise: quantisation and the ADC's own (times sqrt g). [V]"""

@@ -392,8 +392,6 @@ def _check_offsets(spec: Spec, design: Design, where: SourceMap) -> None:
 
 def load_design(path: str | Path, overrides=()) -> tuple[Spec, Design]:
     """Load and validate a design file (``--set`` overrides may target ``design.*`` too)."""
-    from .sanity import validate_design
-
     data, where = load_document(path)
     data = apply_overrides(data, where, overrides)
     return design_from_document(data, where)
@@ -495,7 +493,8 @@ def _forward(spec: Spec, design: Design) -> _Forward:
     n = design_noise_v(spec, design)
     timing = spec.timing
     gain_n = timing.noise_gain
-    own = float(np.nan_to_num(adc_sample_noise(bits, fs, loss, cv.noise_v, cv.noise_lsb, cv.snr_db)))
+    own = float(np.nan_to_num(adc_sample_noise(bits, fs, loss, adc_noise_v=cv.noise_v, adc_noise_lsb=cv.noise_lsb,
+                                                adc_snr_db=cv.snr_db)))
     step = float(lsb_of(bits, fs, loss))
     # the independent noise of an estimate: quantisation and the ADC's own noise
     q = math.sqrt(gain_n * (step * step / 12.0 + own * own))

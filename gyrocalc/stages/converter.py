@@ -65,14 +65,11 @@ def quantisation_noise(bits, full_scale_v, enob_loss=0.0, samples_per_estimate=1
     return lsb(bits, full_scale_v, enob_loss) / np.sqrt(12.0 * np.asarray(samples_per_estimate, dtype=float))
 
 
-def adc_sample_noise(bits, full_scale_v, enob_loss, adc_noise_v=0.0, adc_noise_lsb=0.0, adc_snr_db=np.nan):
+def adc_sample_noise(bits, full_scale_v, enob_loss, *, adc_noise_v=0.0, adc_noise_lsb=0.0, adc_snr_db=np.nan):
     """The ADC's own per-sample noise at a resolution, from whichever datasheet figure is given.
 
     NaN where a datasheet SNR is better than the ideal quantiser of ``bits`` allows (an
     ADC of that resolution cannot have it). [V rms]
-
-    The three datasheet figures stay positional: the budget, check and the command line
-    call this with six positional arguments.
     """
     step = lsb(bits, full_scale_v, enob_loss)
     fixed = np.sqrt(np.asarray(adc_noise_v, dtype=float) ** 2 + (np.asarray(adc_noise_lsb, dtype=float) * step) ** 2)
