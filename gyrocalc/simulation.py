@@ -141,7 +141,7 @@ class _Chain:
     adc_noise_v: float
     quantisation_noise_v: float
     timing: object
-    phases: object      # the sample phases of the timing (gyrocalc.chain)
+    phases: object      # the sample phases of the timing (gyrocalc.stages.demodulator)
     kwargs: dict        # the chain's keywords of simulate_readout and angle_error_quantised
     units: tuple = ()   # the design's systematic terms (gyrocalc.contributors)
     injected: object = None  # the same, as the simulator injects them (gyrocalc.readout.Systematics)
