@@ -304,7 +304,7 @@ _MOMENTS = {
 
 
 def _monte_carlo_error(args, *, seed, digits, trials, max_trials):
-    """The ``mc`` method of :func:`angle_error`: the seeded Monte Carlo of :func:`monte_carlo`.
+    """The ``mc`` method of :func:`angle_error`: the seeded Monte Carlo of :func:`gyrocalc.montecarlo.monte_carlo`.
 
     Parameters
     ----------
