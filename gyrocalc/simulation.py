@@ -277,8 +277,8 @@ def _chain(spec, design, adc_bits: int, nf: float) -> _Chain:
     from .stages.converter import adc_sample_noise
 
     cv = resolve(spec).converter
-    adc_noise = float(np.nan_to_num(adc_sample_noise(adc_bits, fs, loss, adc_noise_v=cv.noise_v, adc_noise_lsb=cv.noise_lsb,
-                                                     adc_snr_db=cv.snr_db)))
+    adc_noise = float(np.nan_to_num(adc_sample_noise(adc_bits, fs, loss, adc_noise_v=cv.noise_v,
+                                                     adc_noise_lsb=cv.noise_lsb, adc_snr_db=cv.snr_db)))
     q = float(2 * fs / 2 ** (adc_bits - loss) * math.sqrt(gain_n / 12.0))
     chain = dict(noise_v=n, correlation=r, channel_noise_ratio=c, adc_bits=adc_bits, full_scale_v=fs,
                  enob_loss=loss, samples_per_estimate=m, phases=None if timing.scheme == "crest" else phases,
