@@ -217,7 +217,7 @@ def _from_moments(method, mean, var, **extra):
     return AngleError(method, mean, std, np.sqrt(mean * mean + var), **extra)
 
 
-def angle_error(u1, u2, s1, s2=None, r=0.0, *, method="linear", seed=0, digits=2,
+def angle_error(u1, u2, s1, s2=None, r=0.0, method="linear", *, seed=0, digits=2,
                 trials=None, max_trials=10_000_000):
     """Mean, standard deviation and RMS of the angle error by one method.
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from ._arrays import _check_int, _readonly
 from .stages._samples import Buffers, Samples
-from .stages.converter import Converter, Sampling
+from .stages.converter import Converter, SampleInstants
 from .stages.demodulator import Demodulator
 from .stages.estimator import ErrorStatistics, Estimator
 from .stages.front_end import FrontEnd, Terms
@@ -551,7 +551,7 @@ def _with_systematics(chain: _Chain, sy: Systematics, theta, omega0) -> _Chain:
     skew = omega0 * float(sy.skew_s) if sy.skew_s else 0.0
     phase_rad = (float(sy.phase_error_rad) + skew, float(sy.phase_error_rad))
     jit = float(sy.aperture_jitter_s) * omega0 if sy.aperture_jitter_s else 0.0  # [rad rms]
-    sampling = Sampling.of(theta, signal_lsb=c_lsb, lsb_v=lsb, phase_rad=phase_rad, jitter_rad=jit)
+    sampling = SampleInstants.of(theta, signal_lsb=c_lsb, lsb_v=lsb, phase_rad=phase_rad, jitter_rad=jit)
     (o1, o2), (d1, d2) = (float(v) for v in sy.offset_v), (float(v) for v in sy.dc_offset_v)
     terms = Terms(float(sy.gain_mismatch), (o1 * c_lsb, o2 * c_lsb), (d1 / lsb, d2 / lsb))
     return replace(chain, sensor=replace(chain.sensor, carrier_lsb=None, quadrature=float(sy.quadrature)),

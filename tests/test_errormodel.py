@@ -165,10 +165,12 @@ def test_angle_error_broadcasts_and_methods():
         angle_error(0.3, 1.0, 0.05, method="bogus")
 
 
-def test_angle_error_method_is_keyword_only_and_every_method_has_a_model():
-    # at most five positional parameters (u1, u2, s1, s2, r): the method is named
+def test_angle_error_takes_the_method_by_position_or_name_and_every_method_has_a_model():
+    # the public signature: (u1, u2, s1, s2, r, method), the Monte Carlo's options by name
+    by_position = angle_error(0.3, 1.0, 0.05, 0.05, 0.5, "exact")
+    assert by_position == angle_error(0.3, 1.0, 0.05, 0.05, 0.5, method="exact")
     with pytest.raises(TypeError):
-        angle_error(0.3, 1.0, 0.05, 0.05, 0.5, "exact")
+        angle_error(0.3, 1.0, 0.05, 0.05, 0.5, "mc", 1)
     from gyrocalc.errormodel import _MOMENTS, METHODS
 
     assert set(_MOMENTS) | {"mc"} == set(METHODS)

@@ -13,7 +13,7 @@ import pytest
 
 from gyrocalc import stages
 from gyrocalc.stages._samples import Buffers
-from gyrocalc.stages.converter import Converter, Sampling, lsb, quantisation_noise
+from gyrocalc.stages.converter import Converter, SampleInstants, lsb, quantisation_noise
 from gyrocalc.stages.demodulator import Demodulator, crest_phases, noise_gain, sine_phases
 from gyrocalc.stages.estimator import ErrorStatistics, Estimator
 from gyrocalc.stages.front_end import AnalogInput, FrontEnd, Terms, sample_noise_from_density
@@ -140,7 +140,7 @@ def test_converter_cubic_inl_acts_on_the_whole_sample_before_rounding():
 
 def test_converter_samples_the_inputs_at_skewed_phases():
     theta = np.array([0.0, math.pi])
-    s = Sampling.of(theta, signal_lsb=np.array([1.0, -1.0]), lsb_v=1.0, phase_rad=(math.pi / 2, 0.0))
+    s = SampleInstants.of(theta, signal_lsb=np.array([1.0, -1.0]), lsb_v=1.0, phase_rad=(math.pi / 2, 0.0))
     # channel 1 sampled a quarter period late: cos(theta + pi/2) = -sin(theta) = 0
     np.testing.assert_allclose(s.cos1, [0.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(s.sin1, [1.0, -1.0], atol=1e-15)

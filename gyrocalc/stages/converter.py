@@ -7,7 +7,7 @@ per-sample noise from whichever datasheet figure is given (SNR, NSD, volts, LSB:
 and back (:func:`snr_of_noise`, :func:`nsd_of_noise`).
 
 Sample by sample (:meth:`Converter.apply`): the converter's own Gaussian noise, the
-analog input sampled at the converter's instants (:class:`Sampling`: skew, aperture
+analog input sampled at the converter's instants (:class:`SampleInstants`: skew, aperture
 jitter, the sampled phases; only with systematics), the cubic INL, the real mid-tread
 quantiser (round half to even) and its clipping. The samples are held in LSB units.
 
@@ -32,7 +32,7 @@ __all__ = [
     "adc_noise_from_density",
     "snr_of_noise",
     "nsd_of_noise",
-    "Sampling",
+    "SampleInstants",
     "Converter",
 ]
 
@@ -122,7 +122,7 @@ def nsd_of_noise(noise_v, full_scale_v, sample_rate_hz):
 
 
 @dataclass(frozen=True)
-class Sampling:
+class SampleInstants:
     """The converter's sampling instants with systematics: the sampled phases' tables.
 
     Channel i is sampled at ``theta_k + b_i``: ``b_2 = phi_e`` (the demodulation phase
@@ -144,7 +144,7 @@ class Sampling:
     jitter_rad: float = 0.0
 
     @classmethod
-    def of(cls, theta, *, signal_lsb, lsb_v, phase_rad=(0.0, 0.0), jitter_rad=0.0) -> "Sampling":
+    def of(cls, theta, *, signal_lsb, lsb_v, phase_rad=(0.0, 0.0), jitter_rad=0.0) -> "SampleInstants":
         """The tables for sample phases ``theta`` [rad] (None: the signal values suffice).
 
         ``signal_lsb`` is ``c_k / LSB`` [1/V], ``phase_rad`` the pair ``(b_1, b_2)`` [rad].
@@ -200,7 +200,7 @@ class Converter:
         none [LSB rms].
     inl_lsb : float
         ``c3 LSB^2``: the cubic INL ``x + c3 x^3`` in LSB units, 0 for none [1/LSB^2].
-    sampling : Sampling or None
+    sampling : SampleInstants or None
         The sampling instants with systematics; None without them.
     """
 
@@ -210,7 +210,7 @@ class Converter:
     code_max: float
     own_noise_lsb: float = 0.0
     inl_lsb: float = 0.0
-    sampling: Sampling | None = None
+    sampling: SampleInstants | None = None
 
     @classmethod
     def of(cls, bits, full_scale_v, enob_loss=0.0, own_noise_v=0.0) -> "Converter":
