@@ -1158,26 +1158,9 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     """Worst-case RMS angle error of the read-out over [A_min, A_max] and every angle.
 
     The array front of :func:`worst_case`: the parameters are the fields of
-    :class:`Readout` in order (``channel_noise_ratio`` is c, ``adc_bits`` is N).
-
-    Parameters
-    ----------
-    amplitude_min_v, amplitude_max_v : array_like
-        Envelope amplitude range at the ADC input. [V]
-    noise_v : array_like
-        Analog noise of channel 1's envelope estimate (channel 2: c times it). [V]
-    correlation, channel_noise_ratio : array_like
-        r and c of the analog noise. [-]
-    adc_bits, full_scale_v, enob_loss, samples_per_estimate : array_like
-        N [bit], FS [V], bits lost [bit], M [-].
-    dither_v : array_like
-        Extra Gaussian dither per sample, independent between the channels (the ADC's
-        own noise is such a dither). [V rms]
-    frequency_ratio, carrier_phase_rad : array_like
-        The sine scheme's f0/f_s and carrier phase [rad] (:func:`gyrocalc.stages.demodulator.sine_phases`);
-        NaN ratio (the default) is the crest scheme.
-    table, coarse : bool
-        As :func:`worst_case`.
+    :class:`Readout` in order, with their units there (``channel_noise_ratio`` is its
+    ``noise_ratio`` c, ``adc_bits`` its ``bits`` N); ``table`` and ``coarse`` as
+    :func:`worst_case`.
 
     Returns
     -------
