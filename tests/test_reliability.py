@@ -414,11 +414,21 @@ def _big_sweep(tmp_path):
     return p
 
 
+def _default_signals():
+    """In the child, before it runs: SIGINT at its default, as under a terminal. A test
+    run started in the background of a non-interactive shell inherits SIGINT ignored,
+    and a Python started with SIGINT ignored keeps ignoring it (no KeyboardInterrupt)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_and_wait_for_part(tmp_path, out):
     import time
 
     proc = subprocess.Popen([sys.executable, "-m", "gyrocalc", "sweep", _big_sweep(tmp_path), "-o", out],
-                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_signals)
     for _ in range(600):  # until the first chunk is on disk (a hang guard, not a timing)
         parts = list(tmp_path.glob(".rows.csv.*.part"))
         if parts and parts[0].stat().st_size > 0:
@@ -438,7 +448,12 @@ def test_signal_mid_sweep_cleans_up(tmp_path, signame, status):
     out = tmp_path / "rows.csv"
     proc, _ = _start_and_wait_for_part(tmp_path, out)
     proc.send_signal(getattr(signal, signame))
-    _, err = proc.communicate(timeout=60)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:  # it did not stop: do not leave a 10^8-point sweep running
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == status, err
     assert err == ("interrupted\n" if signame == "SIGINT" else f"terminated by {signame}\n"), err
     assert not out.exists() and not list(tmp_path.glob("*.part"))
