@@ -21,6 +21,8 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
 BASELINE = str(CONFIGS / "hrg-baseline.yaml")
 SWEEP = str(CONFIGS / "sweep-noise-floor.yaml")
+#: a 36-point sweep that needs no search of the real quantiser
+QUICK_SWEEP = str(Path(__file__).resolve().parent / "data" / "sweep-quick.yaml")
 DESIGN_PASS = str(CONFIGS / "design-pass.yaml")
 DATASHEET = str(CONFIGS / "hrg-datasheet.yaml")
 
@@ -227,9 +229,10 @@ def test_a_query_with_a_noise_density():
 
 
 def test_flags_patch_a_sweep():
-    base = json.loads(run("sweep", SWEEP, "--format", "json").stdout)
-    flagged = json.loads(run("sweep", SWEEP, "--target", "20 arcsec", "--format", "json").stdout)
-    by_set = json.loads(run("sweep", SWEEP, "--set", "target.angle_error=20 arcsec", "--format", "json").stdout)
+    # the quick sweep: what is checked is that a flag sets the key as --set does
+    base = json.loads(run("sweep", QUICK_SWEEP, "--format", "json").stdout)
+    flagged = json.loads(run("sweep", QUICK_SWEEP, "--target", "20 arcsec", "--format", "json").stdout)
+    by_set = json.loads(run("sweep", QUICK_SWEEP, "--set", "target.angle_error=20 arcsec", "--format", "json").stdout)
     assert flagged == by_set != base
 
 

@@ -233,8 +233,9 @@ def test_range_limits_refuse_before_allocating(override, message):
 
 
 def _csv(tmp_path, name="s.yaml"):
+    """A copy of the quick sweep (the tests of output files need its rows, not its numbers)."""
     p = tmp_path / name
-    p.write_text(Path(SWEEP).read_text())
+    p.write_text(Path(QUICK_SWEEP).read_text())
     return p
 
 
