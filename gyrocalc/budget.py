@@ -70,7 +70,7 @@ def _db(x):
         return 20.0 * np.log10(x)
 
 
-def budget_arrays(*, dither_search=True, table=False, **point):
+def budget_arrays(*, dither_search=True, **point):
     """Solve the budget for arrays of design points (all arguments broadcast).
 
     A keyword front of :func:`budget` over :func:`gyrocalc.point.design_point`.
@@ -108,10 +108,6 @@ def budget_arrays(*, dither_search=True, table=False, **point):
         Search for fewer bits with added dither where the real quantiser asks for more
         than the classical model (about 25 worst-case evaluations per such point);
         False leaves the dither columns NaN.
-    table : bool
-        Take the real quantiser's worst-case coefficient from an interpolated table
-        (:func:`gyrocalc.quantiser.torus_coefficient`, conservative by at most
-        :data:`gyrocalc.quantiser.TABLE_RTOL`) instead of a search per point: for sweeps.
     noise_gain : array_like, optional
         g = sum w_k^2 of the demodulation (:class:`gyrocalc.stages.demodulator.Timing`); default 1/M
         (crest). The quantisation noise of an estimate is LSB sqrt(g / 12). [-]
@@ -136,10 +132,10 @@ def budget_arrays(*, dither_search=True, table=False, **point):
     from .point import design_point
 
     with np.errstate(all="ignore"):
-        return budget(design_point(**point), dither_search=dither_search, table=table)
+        return budget(design_point(**point), dither_search=dither_search)
 
 
-def budget(point, *, dither_search=True, table=False) -> dict:
+def budget(point, *, dither_search=True) -> dict:
     """Solve the budget at a resolved design point (:class:`gyrocalc.point.DesignPoint`).
 
     The classical inversion of (13) first (:func:`_classical`), then the exact search
@@ -150,7 +146,7 @@ def budget(point, *, dither_search=True, table=False) -> dict:
     ----------
     point : gyrocalc.point.DesignPoint
         The design points (arrays that broadcast).
-    dither_search, table : bool
+    dither_search : bool
         As :func:`budget_arrays`.
 
     Returns
@@ -168,7 +164,7 @@ def budget(point, *, dither_search=True, table=False) -> dict:
         cl = _classical(point)
         shape = point.shape
         flat = lambda x: np.ravel(np.broadcast_to(x, shape))  # noqa: E731
-        problem = Problem(QuantiserErrors.of(point, cl.lam_r, shape, table), flat(point.target.sigma_rad),
+        problem = Problem(QuantiserErrors.of(point, cl.lam_r, shape), flat(point.target.sigma_rad),
                           flat(cl.noise), flat(cl.bits), flat(cl.bits_noiseless), flat(cl.feasible))
         ex = {k: v.reshape(shape) for k, v in exact(problem, dither_search).items()}
         return _columns(point, cl, ex)
@@ -274,16 +270,15 @@ class QuantiserErrors:
     adc_v: np.ndarray
     adc_lsb: np.ndarray
     adc_snr: np.ndarray
-    table: bool = False
 
     @classmethod
-    def of(cls, point, lam_r, shape, table=False) -> "QuantiserErrors":
+    def of(cls, point, lam_r, shape) -> "QuantiserErrors":
         """The model of a :class:`~gyrocalc.point.DesignPoint` over ``shape``, flattened."""
         ch, sa, cv = point.channels, point.sampling, point.converter
         cols = (ch.amplitude_min_adc_v, ch.amplitude_max_adc_v, ch.noise_ratio, ch.correlation, cv.full_scale_v,
                 cv.enob_loss, sa.samples_per_estimate, lam_r, sa.noise_gain, sa.frequency_ratio,
                 sa.carrier_phase_rad, cv.noise_v, cv.noise_lsb, cv.snr_db)
-        return cls(*(np.ravel(np.broadcast_to(x, shape)) for x in cols), table=table)
+        return cls(*(np.ravel(np.broadcast_to(x, shape)) for x in cols))
 
     def design_rows(self) -> tuple:
         """The columns that identify a design apart from its noise (and target)."""
@@ -342,8 +337,7 @@ class QuantiserErrors:
             dither = np.sqrt(np.asarray(dither, dtype=float) ** 2 + np.nan_to_num(own) ** 2)
         readout = Readout(sel(self.a_min), sel(self.a_max), noise, sel(self.r), sel(self.c), bits, sel(self.fs),
                           sel(self.loss), sel(self.m), dither, sel(self.ratio), sel(self.phase))
-        # with the table every evaluation is cheap: no quick screening needed
-        e = worst_case(readout, table=self.table, coarse=coarse and not self.table)
+        e = worst_case(readout, coarse=coarse)
         return np.where(impossible, np.inf, e)
 
 
@@ -659,7 +653,7 @@ def spec_arrays(spec, values: dict | None = None, *, dithered: bool = True) -> d
     return resolve(spec, values, dithered=dithered).keywords()
 
 
-def spec_budget(spec, values=None, *, table=False, dither_search=True):
+def spec_budget(spec, values=None, *, dither_search=True):
     """:func:`budget_arrays` of a spec (and swept ``values``), the systematic terms' rule applied.
 
     With terms listed under ``systematics`` the noise gets its share of the target: in
@@ -676,21 +670,16 @@ def spec_budget(spec, values=None, *, table=False, dither_search=True):
     """
     from .point import resolve
 
-    out = budget(resolve(spec, values), table=table, dither_search=dither_search)
+    out = budget(resolve(spec, values), dither_search=dither_search)
     linear_rule = np.zeros(np.shape(out["noise_floor_db"]), dtype=bool)
     if spec.systematics is not None:
         undithered = np.asarray(out["dithered"]) == 0.0
         if undithered.any():
-            lin = budget(resolve(spec, values, dithered=False), table=table, dither_search=dither_search)
+            lin = budget(resolve(spec, values, dithered=False), dither_search=dither_search)
             out = {k: np.where(np.broadcast_to(undithered, np.shape(v)), lin[k], v) if np.ndim(v) else v
                    for k, v in out.items()}
             linear_rule = np.broadcast_to(undithered, linear_rule.shape)
     return out, linear_rule
-
-
-#: more design points than this (noise floors in a spec, points in a sweep) are solved
-#: with the real quantiser's coefficient from its table and without the dither search
-TABLE_ABOVE_POINTS = 64
 
 
 def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
@@ -720,8 +709,7 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
         from .limits import check_exact_floors
 
         check_exact_floors(len(spec.noise_floor))      # before any work
-    big = len(spec.noise_floor) > TABLE_ABOVE_POINTS
-    out, linear_rule = spec_budget(spec, None, table=big, dither_search=not big)
+    out, linear_rule = spec_budget(spec, None)
     req, cases = _chain_figures(spec, _requirements(spec, out), _cases(out))
     if method == "exact":
         req, cases = _exact_pass(spec, req, cases)

@@ -1036,69 +1036,26 @@ def _clipping_arc(s1, s2, m, u_max, cmin, cmax, phases=None):
     return out
 
 
-#: the table's nodes: s = 1.5 * 2^(-k / 32), k = 0, 1, ... (2.2 % apart)
-_TABLE_PER_OCTAVE = 32
-#: the table's values are raised by this factor: an allowance for the cubic
-#: interpolation between nodes, whose largest error the tests measure at under 1e-4
-TABLE_RTOL = 3e-4
+def torus_coefficient(s1, s2, rho, m, *, coarse=False):
+    """The torus coefficient w for many points: from the shipped table, else searched. [LSB]
 
-
-#: nodes of the coefficient table computed so far in this process, per (s2/s1, rho, M)
-_NODE_CACHE: dict = {}
-
-
-def _table_nodes(ratio: float, rho: float, m: float, k: np.ndarray) -> np.ndarray:
-    """Coefficient w at table nodes k (s = 1.5 * 2^(k/32)), computing only the missing ones."""
-    cache = _NODE_CACHE.setdefault((float(ratio), float(rho), float(m)), {})
-    missing = np.array(sorted({int(v) for v in k} - cache.keys()), dtype=float)
-    if missing.size:
-        nodes = 1.5 * np.exp2(missing / _TABLE_PER_OCTAVE)
-        for kk, ww in zip(missing, torus_worst(nodes, ratio * nodes, rho, m).w):
-            cache[int(kk)] = float(ww)
-    return np.array([cache[int(v)] for v in k])
-
-
-def torus_coefficient(s1, s2, rho, m, *, table=False):
-    """The torus coefficient w of :func:`torus_worst` for many points, optionally tabulated.
-
-    With ``table``, points are grouped by (s2/s1, rho, M) and w is interpolated (cubic in
-    log-log) between nodes 2.2 % apart, computed once per process, then raised by
-    :data:`TABLE_RTOL` so that it stays an upper bound; this makes large sweeps cost a
-    few hundred searches in all instead of dozens per point. Without, each point is
-    searched. [LSB]
+    Where both channels' per-sample noise is equal and |rho| is within the table
+    (:func:`gyrocalc.torus_table.in_table`) w is interpolated from the table (an upper
+    bound on :func:`torus_worst`, by at most :data:`gyrocalc.torus_table.MARGIN` plus
+    :data:`gyrocalc.torus_table.CHORD_EXCESS`); elsewhere each point is searched
+    (``coarse``: the quick search, a lower bound for screening). One rule for every
+    caller, so that solve, check, sweep and simulate's prediction agree exactly.
     """
+    from . import torus_table
+
     s1, s2, rho, m = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(s1, s2, rho, m))
-    if not table or s1.size == 0:
-        return torus_worst(s1, s2, rho, m).w if s1.size else np.zeros(0)
-    w = np.empty(s1.size)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(s1 > 0, s2 / s1, np.nan)
-    direct = ~np.isfinite(ratio)
-    if direct.any():
-        w[direct] = torus_worst(s1[direct], s2[direct], rho[direct], m[direct]).w
-    keys = np.stack([ratio, rho, m], axis=1)
-    rows = np.flatnonzero(~direct)
-    if rows.size:
-        _, inverse = np.unique(keys[rows], axis=0, return_inverse=True)
-        inverse = np.ravel(inverse)
-        for g in range(inverse.max() + 1):
-            sel = rows[inverse == g]
-            c, r, mm = keys[sel[0]]
-            x = np.log2(s1[sel] / 1.5) * _TABLE_PER_OCTAVE          # fractional node index
-            base = np.floor(x).astype(int)
-            k = np.unique(np.concatenate([base + d for d in (-1, 0, 1, 2)]))
-            wn = _table_nodes(c, r, mm, k)
-            # the four nodes around each point: base-1 .. base+2
-            lut = dict(zip(k.tolist(), np.log(wn)))
-            xs = np.stack([base + d for d in (-1, 0, 1, 2)], axis=1)
-            ys = np.vectorize(lut.__getitem__)(xs)
-            t = x - base                                            # in [0, 1)
-            # Lagrange weights for nodes at -1, 0, 1, 2
-            l0 = -t * (t - 1) * (t - 2) / 6
-            l1 = (t + 1) * (t - 1) * (t - 2) / 2
-            l2 = -(t + 1) * t * (t - 2) / 2
-            l3 = (t + 1) * t * (t - 1) / 6
-            w[sel] = np.exp(l0 * ys[:, 0] + l1 * ys[:, 1] + l2 * ys[:, 2] + l3 * ys[:, 3]) * (1.0 + TABLE_RTOL)
+    w = np.full(s1.size, np.nan)
+    inside = np.flatnonzero(torus_table.in_table(s1, s2, rho))
+    if inside.size:
+        w[inside] = torus_table.coefficient(s1[inside], rho[inside], m[inside])
+    rest = np.flatnonzero(np.isnan(w))
+    if rest.size:
+        w[rest] = torus_worst(s1[rest], s2[rest], rho[rest], m[rest], coarse=coarse).w
     return w
 
 
@@ -1154,13 +1111,12 @@ class Readout:
 
 def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
                    full_scale_v, enob_loss=0.0, samples_per_estimate=1, dither_v=0.0, frequency_ratio=np.nan,
-                   carrier_phase_rad=0.0, *, table=False, coarse=False):
+                   carrier_phase_rad=0.0, *, coarse=False):
     """Worst-case RMS angle error of the read-out over [A_min, A_max] and every angle.
 
     The array front of :func:`worst_case`: the parameters are the fields of
     :class:`Readout` in order, with their units there (``channel_noise_ratio`` is its
-    ``noise_ratio`` c, ``adc_bits`` its ``bits`` N); ``table`` and ``coarse`` as
-    :func:`worst_case`.
+    ``noise_ratio`` c, ``adc_bits`` its ``bits`` N); ``coarse`` as :func:`worst_case`.
 
     Returns
     -------
@@ -1169,21 +1125,19 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
     """
     return worst_case(Readout(amplitude_min_v, amplitude_max_v, noise_v, correlation, channel_noise_ratio, adc_bits,
                               full_scale_v, enob_loss, samples_per_estimate, dither_v, frequency_ratio,
-                              carrier_phase_rad), table=table, coarse=coarse)
+                              carrier_phase_rad), coarse=coarse)
 
 
-def worst_case(readout: Readout, *, table=False, coarse=False):
+def worst_case(readout: Readout, *, coarse=False):
     """Worst-case RMS angle error of a :class:`Readout` over [A_min, A_max] and every angle.
 
     Parameters
     ----------
     readout : Readout
         The points (fields broadcast; points sharing nothing are evaluated in one batch).
-    table : bool
-        Interpolate the coefficient from a table (:func:`torus_coefficient`) instead of
-        searching each point: for large sweeps.
     coarse : bool
-        A quick search that gives a lower bound (within ~1 %): for screening.
+        Where the coefficient is not in the table, a quick search that gives a lower
+        bound (within ~1 %): for screening.
 
     Returns
     -------
@@ -1206,14 +1160,14 @@ def worst_case(readout: Readout, *, table=False, coarse=False):
     if not valid.all():
         out = np.full(x.amplitude_min_v.size, np.nan)
         if valid.any():
-            out[valid] = worst_case(x.take(valid), table=table, coarse=coarse)
+            out[valid] = worst_case(x.take(valid), coarse=coarse)
         return out.reshape(shape)
     if np.isfinite(x.frequency_ratio).any():
-        return _worst_case_schemes(x, table, coarse).reshape(shape)
-    return _worst_case_crest(x, table, coarse).reshape(shape)
+        return _worst_case_schemes(x, coarse).reshape(shape)
+    return _worst_case_crest(x, coarse).reshape(shape)
 
 
-def _worst_case_schemes(x: Readout, table, coarse):
+def _worst_case_schemes(x: Readout, coarse):
     """:func:`worst_case` of a flat read-out with sine schemes: one batch per scheme. [rad]"""
     fr = x.frequency_ratio
     sine = np.isfinite(fr)
@@ -1221,7 +1175,7 @@ def _worst_case_schemes(x: Readout, table, coarse):
     crest = ~sine
     if crest.any():
         out[crest] = worst_case(replace(x.take(crest), frequency_ratio=np.nan, carrier_phase_rad=0.0),
-                                table=table, coarse=coarse)
+                                coarse=coarse)
     keys = np.stack([x.samples_per_estimate[sine], fr[sine], x.carrier_phase_rad[sine]], axis=1)
     rows = np.flatnonzero(sine)
     _, inverse = np.unique(keys, axis=0, return_inverse=True)
@@ -1233,11 +1187,11 @@ def _worst_case_schemes(x: Readout, table, coarse):
         sel = rows[inverse == g]
         mm, rr, pp = keys[np.flatnonzero(inverse == g)[0]]
         out[sel] = _worst_case_phases(_sine_phases_cached(int(mm), float(rr), float(pp)), x.take(sel),
-                                      table=table, coarse=coarse)
+                                      coarse=coarse)
     return out
 
 
-def _worst_case_crest(x: Readout, table, coarse):
+def _worst_case_crest(x: Readout, coarse):
     """:func:`worst_case` of a flat read-out, all crest scheme. [rad]"""
     lsb = x.lsb
     m = x.samples_per_estimate
@@ -1245,8 +1199,7 @@ def _worst_case_crest(x: Readout, table, coarse):
     w = classical_w(ps.s1, ps.s2, ps.rho, m)
     rest = ~is_classical(ps.s1, ps.s2, ps.rho)
     if np.any(rest):
-        w[rest] = (torus_worst(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], coarse=True).w if coarse else
-                   torus_coefficient(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], table=table))
+        w[rest] = torus_coefficient(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], coarse=coarse)
     return _with_clipping(w, ps, x, lsb, _CrestArcs(ps, x, lsb))
 
 
@@ -1321,7 +1274,7 @@ def _sine_phases_cached(m: int, ratio: float, phase: float):
     return _PHASE_CACHE[key]
 
 
-def _worst_case_phases(cached, x: Readout, *, table=False, coarse=False):
+def _worst_case_phases(cached, x: Readout, *, coarse=False):
     """:func:`worst_case` for one scheme other than crest (its phases and chord nodes). [rad]"""
     phases, (m_nodes, a_nodes, gain, _) = cached
     lsb = x.lsb
@@ -1332,8 +1285,7 @@ def _worst_case_phases(cached, x: Readout, *, table=False, coarse=False):
         k = m_nodes.size
         rs1, rs2, rrho = (np.repeat(v[rest], k) for v in (ps.s1, ps.s2, ps.rho))
         mm = np.tile(m_nodes, rest.size)
-        tw = (torus_worst(rs1, rs2, rrho, mm, coarse=True).w if coarse else
-              torus_coefficient(rs1, rs2, rrho, mm, table=table))
+        tw = torus_coefficient(rs1, rs2, rrho, mm, coarse=coarse)
         w[rest] = np.sqrt((tw.reshape(rest.size, k) ** 2) @ a_nodes)
     return _with_clipping(w, ps, x, lsb, _PhaseArcs(ps, x, lsb, phases))
 

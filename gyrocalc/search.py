@@ -14,7 +14,7 @@ nothing of a stage's internals:
 - ``model.lsb(bits, i, scale=1.0)`` (``scale`` times the step) [V], ``model.own_noise(bits,
   i)`` [V rms], ``model.exactly_classical(j, noise, bits, dither)`` (where the classical
   moments are exact) and the per-point arrays ``model.a_min`` [V], ``model.lam_r`` [-]
-  and ``model.noise_gain`` (g = sum w_k^2) [-], ``model.table`` (a table, no root);
+  and ``model.noise_gain`` (g = sum w_k^2) [-];
 - ``model.design_rows()``: the columns that identify a design apart from its noise.
 
 :func:`exact` runs the chain of searches for a batch of points: the bits climb from the
@@ -348,8 +348,7 @@ def adc_allowed(problem: Problem, out: dict) -> None:
 
     The classical room, checked with the exact worst case and lowered to its root where
     the real quantiser asks for less; where that much noise dithers the quantiser the
-    classical room is exact. With the model's table (a large sweep) the exact answer is
-    not searched and left NaN where the classical room is not exact.
+    classical room is exact.
     """
     model, sig, noise = problem.model, problem.sigma_rad, problem.noise_v
     j = np.flatnonzero(np.isfinite(out["bits"]))
@@ -360,14 +359,8 @@ def adc_allowed(problem: Problem, out: dict) -> None:
     room = (sig[j] * model.a_min[j]) ** 2 - noise[j] ** 2 * model.lam_r[j]
     hi = np.sqrt(np.maximum(room / model.noise_gain[j] - step * step / 12.0, 0.0))
     exact_room = model.exactly_classical(j, noise[j], bj, hi)
-    if model.table:
-        # a large sweep: the real quantiser's answer varies with the dither's correlation,
-        # which its table does not cover; left empty there (solve gives it)
-        hi = np.where(exact_room, hi, np.nan)
-        over = np.zeros(0, dtype=int)
-    else:
-        e_hi = np.where(exact_room, 0.0, model.error(j, noise[j], bj, hi, adc=False))
-        over = np.flatnonzero(problem.misses(e_hi, j))
+    e_hi = np.where(exact_room, 0.0, model.error(j, noise[j], bj, hi, adc=False))
+    over = np.flatnonzero(problem.misses(e_hi, j))
     if over.size:
         k = j[over]
         lo = np.nan_to_num(model.own_noise(bj[over], k))

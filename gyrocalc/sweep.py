@@ -41,7 +41,7 @@ from typing import Iterator
 
 import numpy as np
 
-from .budget import CASE_KEYS, TABLE_ABOVE_POINTS, spec_budget
+from .budget import CASE_KEYS, spec_budget
 from .errors import SpecError, UnitError
 from .spec import (KeyedValueError, SourceMap, Spec, apply_overrides, key_check, load_document, parse_range,
                    plain_data, range_count, validate_spec)
@@ -67,9 +67,6 @@ __all__ = [
 
 #: rows evaluated (and formatted) at a time: bounded memory, ~25 MB of arrays per chunk
 CHUNK_SIZE = 100_000
-#: sweeps of more points take the real quantiser's coefficient from its table and leave
-#: the dither columns empty (run solve on a point for them), as solve does
-DITHER_SEARCH_MAX_POINTS = TABLE_ABOVE_POINTS
 #: the largest sweep accepted (1e8 points is ~20 GB of CSV)
 MAX_POINTS = 100_000_000
 
@@ -207,21 +204,12 @@ class Sweep:
         """
         vals = self.inputs(start, stop) if inputs is None else inputs
         n = len(next(iter(vals.values())))
-        out, _ = spec_budget(self.spec, _point_values(self.spec, vals), dither_search=self.dither_search,
-                             table=not self.dither_search)
+        out, _ = spec_budget(self.spec, _point_values(self.spec, vals))
         cols = {a.column: np.asarray(vals[a.key], dtype=float) for a in self.axes}
         for k in CASE_KEYS + REQUIREMENT_KEYS:
             if k not in cols:
                 cols[k] = np.broadcast_to(out[k], (n,))
         return cols
-
-    @property
-    def dither_search(self) -> bool:
-        """Small sweeps (at most :data:`DITHER_SEARCH_MAX_POINTS` points) are solved point by
-        point as `solve` does, dither search included; larger ones take the real
-        quantiser's coefficient from an interpolated table (conservative by at most
-        :data:`gyrocalc.quantiser.TABLE_RTOL`) and leave the dither columns empty."""
-        return self.size <= DITHER_SEARCH_MAX_POINTS
 
     def chunks(self, chunk_size: int = CHUNK_SIZE) -> Iterator[dict[str, np.ndarray]]:
         """Yield :meth:`evaluate` for consecutive chunks of at most ``chunk_size`` points."""

@@ -230,7 +230,7 @@ def test_sweeping_the_bandwidth_changes_the_answer():
     spec = _spec(front_end__noise_density="2 uV/sqrt(Hz)")
     kw = spec_arrays(spec, {"readout.bandwidth": np.array([10.0, 100.0, 1000.0])})
     assert list(kw["samples_per_estimate"]) == [9600, 960, 96]
-    out = budget_arrays(**kw, table=True, dither_search=False)
+    out = budget_arrays(**kw, dither_search=False)
     # the estimate noise grows with sqrt(B): the margin falls by 10 dB per decade
     assert np.diff(out["margin_db"]) == pytest.approx([-10.0, -10.0], abs=1e-9)
 

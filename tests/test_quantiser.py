@@ -215,18 +215,6 @@ def test_worst_case_is_largest_at_a_min_and_clipping_raises_it():
 
 
 @pytest.mark.slow
-def test_table_is_conservative_and_close():
-    """The sweep's table: never below the search, at most TABLE_RTOL + 1e-4 above it."""
-    for c, rho, m in [(1.0, 0.2, 1), (1.0, 0.2, 16), (1.7, -0.5, 1), (1.0, 0.9, 4)]:
-        s = np.geomspace(0.004, 1.4, 70)
-        direct = Q.torus_coefficient(s, c * s, rho, m)
-        table = Q.torus_coefficient(s, c * s, rho, m, table=True)
-        ratio = table / direct - 1
-        assert ratio.min() >= 0, (c, rho, m)
-        assert ratio.max() <= Q.TABLE_RTOL + 1e-4, (c, rho, m)
-
-
-@pytest.mark.slow
 def test_baseline_quiet_floors_simulate_meets_and_agrees():
     """At -105 and -110 dBFS the baseline needs 17 bits (LSB/sqrt(12) says 16); the
     read-out simulated sample by sample at the predicted worst angle meets 0.01 deg with

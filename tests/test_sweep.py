@@ -59,32 +59,9 @@ def _spec_at(path, row, sw: Sweep):
     return validate_spec(data, where)
 
 
-def _agrees(k, got, want, table):
-    """A sweep cell against solve's value: equal, or within the table's allowance.
-
-    A sweep of more than TABLE_ABOVE_POINTS points takes the real quantiser's worst case
-    from its table, raised by TABLE_RTOL: bits equal, achieved errors at most TABLE_RTOL
-    (+1e-4 for interpolation) above, the sensitivity and the floors it gives at most as
-    much lower; it leaves the dither columns empty.
-    """
-    from gyrocalc.quantiser import TABLE_RTOL
-
-    if table and k in ("adc_bits_with_dither", "dither_v", "dither_lsb", "achieved_with_dither_rad"):
-        return np.isnan(got)
-    if table and k in ("adc_noise_allowed_v", "adc_snr_required_db", "adc_noise_density_allowed_db") \
-            and np.isnan(got):
-        return True          # a large sweep leaves them empty where the real quantiser decides
-    if not table or k in ("adc_bits", "adc_bits_classical", "ideal_snr_db", "lsb_v", "quantisation_noise_v",
-                          "floor_sigma_rad", "amplitude_min_required_v", "noise_floor_db"):
-        return got == pytest.approx(want, rel=1e-11, abs=0)
-    tol = TABLE_RTOL + 1e-4
-    if k in ("achieved_sigma_rad", "achieved_angle_error_rad"):
-        return want * (1 - 1e-12) <= got <= want * (1 + tol)
-    if k in ("sensitivity_v", "sensitivity_v_per_sqrt_hz", "adc_noise_allowed_v"):
-        return want * (1 - 30 * tol) <= got <= want * (1 + 1e-9)
-    if k in ("noise_floor_required_db", "margin_db", "noise_floor_lowest_db", "adc_snr_required_db",
-             "adc_noise_density_allowed_db"):
-        return abs(got - want) <= 20 * np.log10(1 + 30 * tol)
+def _agrees(got, want):
+    """A sweep cell against solve's value: one rule (the same coefficient table, the same
+    searches), so equal to round-off whatever the sweep's size."""
     return got == pytest.approx(want, rel=1e-11, abs=0)
 
 
@@ -109,7 +86,7 @@ def test_rows_equal_solve_on_the_same_points(tmp_path):
             elif isinstance(want, bool):
                 assert bool(got) is want, k
             else:
-                assert _agrees(k, got, want, not sw.dither_search), (k, got, want)
+                assert _agrees(got, want), (k, got, want)
     assert feasible_seen == {True, False}  # the picks cover both kinds of rows
 
 
@@ -132,16 +109,9 @@ def test_csv_rows_equal_solve(tmp_path):
         cells = dict(zip(header, lines[i].split(",")))
         row = {k: (float(v) if v not in ("", "true", "false") else v) for k, v in cells.items()}
         case = solve(_spec_at(path, row, sw)).cases[0]
-        table = not sw.dither_search
         for k in CASE_KEYS:
             want = getattr(case, k)
-            if table and k in ("adc_bits_with_dither", "dither_v", "dither_lsb", "achieved_with_dither_rad"):
-                assert cells[k] == "", k            # a large sweep leaves the dither columns empty
-            elif (table and cells[k] == "" and not cells["dithered"] == "true"
-                  and k in ("adc_noise_allowed_v", "adc_snr_required_db", "adc_noise_density_allowed_db")):
-                continue                            # and the ADC noise room where it depends on the dither's
-                # correlation (budget._exact_bits: "left empty there (solve gives it)")
-            elif want is None:
+            if want is None:
                 assert cells[k] == "", (k, cells[k])
             elif isinstance(want, bool):
                 assert cells[k] == ("true" if want else "false")

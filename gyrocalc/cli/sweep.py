@@ -134,18 +134,11 @@ class _RowWriter:
 
 
 def _notes(sw, feasible: int) -> list:
-    """The warnings of a sweep: infeasible points, the dither columns left empty."""
-    from ..quantiser import TABLE_RTOL
-    from ..sweep import DITHER_SEARCH_MAX_POINTS
-
+    """The warnings of a sweep: infeasible points."""
     msgs = []
     if feasible < sw.size:
         msgs.append(f"{sw.size - feasible} of {sw.size} points are infeasible "
                     "(no ADC resolution meets the target; adc_bits is empty)")
-    if not sw.dither_search:
-        msgs.append(f"{sw.size} points: the dither columns are left empty above {DITHER_SEARCH_MAX_POINTS} points "
-                    "and the real quantiser's worst case comes from its table (conservative by at most "
-                    f"{TABLE_RTOL:.0e}); `gyrocalc solve` on a point gives both exactly")
     return msgs
 
 
