@@ -284,6 +284,14 @@ class QuantiserErrors:
         """The columns that identify a design apart from its noise (and target)."""
         return self.a_min, self.a_max, self.c, self.r, self.fs, self.loss, self.m
 
+    def quick_is_exact(self, i):
+        """Where the quick evaluation is the full one: the coefficient of these points comes
+        from the shipped table (equal channels' noise, |r| within it) whatever the noise,
+        bits and dither."""
+        from .torus_table import RHO_MAX
+
+        return (self.c[i] == 1.0) & (np.abs(self.r[i]) <= RHO_MAX)
+
     def lsb(self, bits, i, scale=1.0):
         """``scale`` times the step of the points ``i`` at ``bits``. [V]"""
         return scale * 2.0 * self.fs[i] / np.exp2(bits - self.loss[i])

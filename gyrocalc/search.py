@@ -15,7 +15,9 @@ nothing of a stage's internals:
   i)`` [V rms], ``model.exactly_classical(j, noise, bits, dither)`` (where the classical
   moments are exact) and the per-point arrays ``model.a_min`` [V], ``model.lam_r`` [-]
   and ``model.noise_gain`` (g = sum w_k^2) [-];
-- ``model.design_rows()``: the columns that identify a design apart from its noise.
+- ``model.design_rows()``: the columns that identify a design apart from its noise;
+- ``model.quick_is_exact(i)``: where the quick evaluation (``coarse``) is the full one
+  (the coefficient comes from the shipped table), so that a screen's values are final.
 
 :func:`exact` runs the chain of searches for a batch of points: the bits climb from the
 classical count (:func:`climb`), the sensitivity root (:func:`sensitivity`), the lowest
@@ -181,7 +183,8 @@ def climb(problem: Problem, i, nn, start):
     """Smallest bits >= start meeting the target at analog noise nn (points i).
 
     Four candidates at a time are screened with the quick search (a lower bound: a
-    candidate it rejects is rejected), then searched fully from the smallest.
+    candidate it rejects is rejected), then searched fully from the smallest; where the
+    quick evaluation is the full one (``model.quick_is_exact``) the screen decides.
 
     Returns
     -------
@@ -200,6 +203,15 @@ def climb(problem: Problem, i, nn, start):
         screen = err(i[todo], np.broadcast_to(nn[todo][:, None], cand.shape), cand, coarse=True)
         maybe = problem.meets(screen, i[todo])
         open_ = np.ones(todo.size, dtype=bool)
+        final = problem.model.quick_is_exact(i[todo])
+        if final.any():
+            hit = final & maybe.any(axis=1)
+            first = np.argmax(maybe, axis=1)
+            k = np.flatnonzero(hit)
+            bits[todo[k]] = cand[k, first[k]]
+            achieved[todo[k]] = screen[k, first[k]]
+            open_[k] = False
+            maybe = maybe & ~final[:, None]
         for j in range(4):
             k = np.flatnonzero(open_ & maybe[:, j])
             if k.size == 0:

@@ -24,8 +24,9 @@ Between nodes
 In x the table's square w^2 is interpolated linearly: w^2 is the maximum over the torus
 of lambda_max(b b^T + x V), a maximum of functions convex in x, so it is convex and its
 chord lies above it; this step adds no error, only the chord's excess over the curve
-(largest near s ~ 0.05-0.3 LSB, see :data:`CHORD_EXCESS`). In s (in log s) and in rho,
-log w is interpolated by cubic Lagrange polynomials through the four nearest nodes, and
+(largest near s ~ 0.05-0.3 LSB, see :data:`CHORD_EXCESS`). In s (in the node index,
+uniform in log s on each side of 2^-8) and in rho, log w is interpolated by cubic
+Lagrange polynomials through the four nearest nodes, and
 the result is raised by :data:`MARGIN`, which covers the largest error of that
 interpolation measured against the direct search on a validation sample (the tests
 repeat the comparison on random points). Below s = 2^-16 LSB the coefficient of a
@@ -72,7 +73,6 @@ CHORD_EXCESS = 2e-4
 #: smaller still; a floor keeps the table's logarithms finite and raises w by at most this
 W_FLOOR = 1e-12
 
-_LOG_S = np.log2(S_NODES)
 _TABLE = None
 
 
@@ -105,35 +105,34 @@ def in_table(s1, s2, rho):
     return (s1 == s2) & (s1 >= 0) & (s1 <= S_NODES[-1]) & (np.abs(rho) <= RHO_MAX)
 
 
-def _lagrange(u, nodes, start):
-    """Weights (4, n) at u (n,) of the cubic through the four nodes from index ``start`` (n,)."""
-    d0, d1, d2, d3 = (u - nodes[start + a] for a in range(4))
-    d01, d23 = d0 * d1, d2 * d3
-    den = _denominators(nodes)
-    return np.stack([d1 * d23 / den[start, 0], d0 * d23 / den[start, 1], d01 * d3 / den[start, 2],
-                     d01 * d2 / den[start, 3]])
+def _position(u):
+    """Fractional node index of log2 s (the s axis is uniform in log2 s in two pieces:
+    4 per octave below 2^-8, 32 per octave above)."""
+    return np.where(u < -8.0, (u + 16.0) * 4.0, 32.0 + (u + 8.0) * 32.0)
 
 
-_DENOMINATORS: dict = {}
+def _weights(pos, n):
+    """The first of four nodes around fractional indices ``pos`` and the cubic Lagrange
+    weights (4, len) through them, in the index coordinate."""
+    start = np.clip(np.floor(pos).astype(np.intp) - 1, 0, n - 4)
+    t = pos - start - 1.0                       # the nodes sit at -1, 0, 1, 2
+    tm, tp, t2 = t - 1.0, t + 1.0, t - 2.0
+    a = t * tm
+    return start, np.stack([-a * t2 / 6.0, tp * tm * t2 / 2.0, -tp * t * t2 / 2.0, tp * a / 6.0])
 
 
-def _denominators(nodes):
-    """prod_{b != a} (node_a - node_b) for every stencil start (len - 3, 4), per node axis."""
-    key = id(nodes)
-    if key not in _DENOMINATORS:
-        z = nodes[np.arange(nodes.size - 3)[:, None] + np.arange(4)]
-        den = np.ones(z.shape)
-        for a in range(4):
-            for b in range(4):
-                if a != b:
-                    den[:, a] *= z[:, a] - z[:, b]
-        _DENOMINATORS[key] = den
-    return _DENOMINATORS[key]
+#: the first node of the finer spacing (2^-8 LSB)
+_JUNCTION = 32
 
 
-def _stencil(pos, n):
-    """The first of four consecutive node indices around fractional positions ``pos`` (0..n-1)."""
-    return np.clip(np.floor(pos).astype(np.intp) - 1, 0, n - 4)
+def _lagrange_at(u, nodes):
+    """Weights (4, n) at u (n,) of the cubic through the nodes (n, 4) (any spacing)."""
+    w = np.ones((4, u.size))
+    for a in range(4):
+        for b in range(4):
+            if a != b:
+                w[a] *= (u - nodes[:, b]) / (nodes[:, a] - nodes[:, b])
+    return w
 
 
 def coefficient(s, rho, m):
@@ -181,10 +180,12 @@ def _interpolate(s, r, m):
     with np.errstate(divide="ignore"):
         x = np.where(np.isinf(m), 0.0, 1.0 / m)
     u = np.log2(s)
-    i0 = _stencil(np.interp(u, _LOG_S, np.arange(ns)), ns)
-    k0 = _stencil(r / 0.05, nr)
-    ws = _lagrange(u, _LOG_S, i0)
-    wr = _lagrange(r, RHO_NODES, k0)
+    i0, ws = _weights(_position(u), ns)
+    # stencils across the change of spacing at 2^-8: the cubic in log2 s itself
+    cross = np.flatnonzero((i0 >= _JUNCTION - 3) & (i0 < _JUNCTION))
+    if cross.size:
+        ws[:, cross] = _lagrange_at(u[cross], np.log2(S_NODES)[i0[cross, None] + np.arange(4)])
+    k0, wr = _weights(r / 0.05, nr)
     base = i0 * nr + k0                      # the first of the 4 x 4 (s, rho) nodes around each point
     acc = np.zeros(s.size)
     if x.size and x.min() == x.max():
