@@ -55,11 +55,16 @@ def test_baseline_by_hand():
     assert c.lsb_v == pytest.approx(5 / 131072)
     assert c.quantisation_noise_v == pytest.approx(5 / 131072 / math.sqrt(12))
     # the real quantiser at that noise (0.79 LSB per sample) is dithered to a few 1e-6:
-    # its sensitivity is the classical one less about 1e-5 (pinned in test_quantiser)
-    assert c.sensitivity_v <= 3.02380e-5
-    assert c.sensitivity_v == pytest.approx(3.02380e-5, rel=2e-5)
-    assert c.noise_floor_required_db == pytest.approx(-98.3477, abs=2e-4)
-    assert c.margin_db == pytest.approx(1.6523, abs=2e-4)
+    # its sensitivity is the classical one less about 1e-5 (pinned in test_quantiser),
+    # less what the coefficient table's allowance takes: w raised by at most MARGIN +
+    # CHORD_EXCESS lowers n_max by that times B^2 / (B^2 - q^2) = 1.11
+    from gyrocalc.torus_table import CHORD_EXCESS, MARGIN
+
+    allowance = 1.11 * (MARGIN + CHORD_EXCESS) + 2e-5
+    assert 3.02380e-5 * (1 - allowance) <= c.sensitivity_v <= 3.02380e-5
+    db = 20 * math.log10(1 + allowance)
+    assert -98.3477 - db - 1e-4 <= c.noise_floor_required_db <= -98.3477 + 1e-4
+    assert 1.6523 - db - 1e-4 <= c.margin_db <= 1.6523 + 1e-4
     # achieved: sqrt(q^2 + 1.2 n^2) / A_min = sqrt(1.2126596e-10 + 7.5e-10)/0.2 = 1.47587e-4 rad
     # through the real quantiser (0.66 LSB of noise per sample) the worst case is 3.7e-4
     # above that: the first harmonic of the quantisation error, damped by

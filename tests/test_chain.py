@@ -125,7 +125,11 @@ def test_adc_noise_enters_the_budget_as_independent_noise():
     n = 10 * 200e-9 * math.sqrt(200)
     total = 2.5 / math.sqrt(2) * 1e-4
     expected = math.sqrt(2 / 960 * total**2 + 1.2 * n * n) / 0.2
-    assert c.achieved_sigma_rad == pytest.approx(expected, rel=1e-9)
+    # exact up to the coefficient table's allowance (the per-sample noise, 0.29 LSB of the
+    # ADC's and the analog part, is below the 1.5 LSB where the closed form takes over)
+    from gyrocalc.torus_table import CHORD_EXCESS, MARGIN
+
+    assert expected * (1 - 1e-9) <= c.achieved_sigma_rad <= expected * (1 + MARGIN + CHORD_EXCESS)
 
 
 def test_snr_too_low_is_infeasible_and_says_what_snr_would_do():
