@@ -6,6 +6,8 @@ import numpy as np
 
 __all__ = ["wrap_angle"]
 
+_TWO_PI = 2.0 * np.pi
+
 
 def wrap_angle(x):
     """Wrap an angle to the half-open interval ``(-pi, pi]``.
@@ -21,15 +23,30 @@ def wrap_angle(x):
         ``x + 2 pi k`` with integer ``k`` such that the result lies in
         ``(-pi, pi]`` [rad].  Exactly ``-pi`` maps to ``+pi``.  A float is
         returned for scalar input, an array otherwise.
+
+    Notes
+    -----
+    Values already in range are returned unchanged (bit-exact); the others are
+    ``pi - remainder(pi - x, 2 pi)``. For ``t = pi - x`` in ``[0, 4 pi)`` (every
+    ``x`` in ``(-3 pi, pi]``, the difference of an ``atan2`` and an angle in
+    ``[0, 2 pi)``) that remainder is ``t`` or ``t - 2 pi``, the latter exact by
+    Sterbenz's lemma, so it is taken without ``np.remainder`` (a third of the cost of
+    a simulated estimate at M = 1); the rest go through ``np.remainder``. The
+    results are those of ``np.remainder`` everywhere, bit for bit.
     """
     arr = np.asarray(x, dtype=float)
     inside = (arr > -np.pi) & (arr <= np.pi)
-    # values already in range are returned unchanged (bit-exact)
-    y = np.where(inside, arr, np.pi - np.remainder(np.pi - arr, 2.0 * np.pi))
+    t = np.atleast_1d(np.subtract(np.pi, arr))
+    np.subtract(t, _TWO_PI, out=t, where=t >= _TWO_PI)
+    odd = ~((t >= 0.0) & (t < _TWO_PI))   # beyond [0, 4 pi) before the step, and NaN
+    if odd.any():
+        t[odd] = np.remainder(np.pi - np.atleast_1d(arr)[odd], _TWO_PI)
+    y = np.subtract(np.pi, t, out=t).reshape(arr.shape)
     # np.remainder can round up to exactly 2*pi for tiny negative arguments,
     # which would give -pi: move that (and anything rounding below) to +pi.
-    y = np.where(y <= -np.pi, y + 2.0 * np.pi, y)
-    y = np.where(y > np.pi, y - 2.0 * np.pi, y)
+    np.add(y, _TWO_PI, out=y, where=y <= -np.pi)
+    np.subtract(y, _TWO_PI, out=y, where=y > np.pi)
+    np.copyto(y, arr, where=inside)
     if y.ndim == 0:
         return float(y)
     return y
