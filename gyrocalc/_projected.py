@@ -59,9 +59,12 @@ Quadrature (fixed rules, vectorised over points, no loop over points):
   breakpoints are a row of a padded array whose unused entries collapse onto the window
   ends, the zero-width panels are dropped, and the panels of all points form one flat
   (panels, nodes) array, summed per point with ``bincount``. The sines and cosines at
-  the nodes come from those of the panel midpoints by the addition theorem with short
-  Taylor series for the offsets (every panel lies inside a uniform one, so the offsets
-  are below 0.4 rad). Quadrature error: about 5e-12 relative on the standard deviation
+  the nodes come from those of the panel midpoints by the addition theorem: the
+  offsets' sines by a short Taylor series, for the positive half of the (symmetric) rule
+  only, their cosines as ``sqrt(1 - sin^2)`` (every panel lies inside a uniform one, so
+  the offsets are below 0.4 rad); ``Phi(m)`` is taken as 1 where ``m >= 8.5`` (within
+  1e-17) and computed at the other nodes; the node arrays are one workspace reused by
+  every chunk (fresh arrays page-faulted in cost a fifth of the time). Quadrature error: about 5e-12 relative on the standard deviation
   (the project needs 1e-6).
 
 Moments are normalised by the computed zeroth moment (which is 1 to rounding; see
@@ -89,7 +92,14 @@ _GH_W = _GH_W / _SQRT2PI  # weights now sum to 1 (standard normal expectation)
 
 # Gauss-Legendre on [-1, 1] for the composite class.
 _GL_N = 10
+_GL_HALF = _GL_N // 2
 _GL_X, _GL_W = leggauss(_GL_N)
+# the rule made exactly symmetric (the nodes +-_GL_XP, the weights _GL_WP at both), so
+# that the sines and cosines of the offsets are computed for the positive half only
+_GL_XP = 0.5 * (_GL_X[_GL_HALF:] - _GL_X[_GL_HALF - 1::-1])
+_GL_WP = 0.5 * (_GL_W[_GL_HALF:] + _GL_W[_GL_HALF - 1::-1])
+_GL_X = np.concatenate([-_GL_XP[::-1], _GL_XP])
+_GL_W = np.concatenate([_GL_WP[::-1], _GL_WP])
 
 _KAPPA_HI = 12.0  # high-SNR class needs kappa >= this ...
 _RS_HI = 10.0  # ... and the branch points at |x| >= this
@@ -103,10 +113,11 @@ _T_UNIFORM = np.linspace(-1.0, 1.0, _N_UNIFORM + 1)
 _T_OUTER = np.linspace(0.0, 1.0, _N_OUTER + 1)[1:]
 _J_MAX = 60  # cap on the graded panels per side of a branch point
 _CHUNK_NODES = 100_000  # max nodes x points per array operation (cache-friendly)
-# Taylor coefficients of sin(t)/t and cos(t) in t^2 (for |t| <= 0.4, error < 1e-18)
+# Taylor coefficients of sin(t)/t in t^2 (for |t| <= 0.4, error < 1e-18)
 _SIN_TAYLOR = np.array([(-1.0) ** i / math.factorial(2 * i + 1) for i in range(7)])
-_COS_TAYLOR = np.array([(-1.0) ** i / math.factorial(2 * i) for i in range(8)])
 _NJ_GROUP = 8  # points are grouped by ceil(nj / _NJ_GROUP) (padding of the rows)
+# Phi(m) = 1 - Phi(-m) > 1 - 1e-17 for m >= this: taken as 1 (ndtr is the costliest step)
+_M_ONE = 8.5
 
 
 def _reduced_parameters(u1, u2, s1, s2, r):
@@ -223,18 +234,20 @@ def _uniform_breakpoints(kappa):
     return brk, win
 
 
-def _sincos_small(t):
-    """``sin(t), cos(t)`` for ``|t| <= 0.4`` by Taylor polynomials (error < 1e-18)."""
-    u = t * t
-    s = np.full_like(u, _SIN_TAYLOR[-1])
-    for a in _SIN_TAYLOR[-2::-1]:
+def _sincos_small(t, s, c):
+    """``sin(t), cos(t)`` for ``|t| <= 0.4``, written to ``s`` and ``c``: a Taylor
+    polynomial (error < 1e-18) and ``cos t = sqrt(1 - sin^2 t)`` (``cos t >= 0.92``
+    there, so no cancellation)."""
+    u = np.multiply(t, t, out=c)
+    np.multiply(u, _SIN_TAYLOR[-1], out=s)
+    s += _SIN_TAYLOR[-2]
+    for a in _SIN_TAYLOR[-3::-1]:
         s *= u
         s += a
     s *= t
-    c = np.full_like(u, _COS_TAYLOR[-1])
-    for a in _COS_TAYLOR[-2::-1]:
-        c *= u
-        c += a
+    np.multiply(s, s, out=c)
+    np.subtract(1.0, c, out=c)
+    np.sqrt(c, out=c)
     return s, c
 
 
@@ -253,12 +266,37 @@ def _moments_gl(kappa, beta, gamma, nj):
     npan = _N_UNIFORM + 2 * _N_OUTER + 5 * njmax
     chunk = max(1, _CHUNK_NODES // (npan * _GL_N))
     out = np.empty((3, npts))
+    work = _Work(min(chunk, npts) * npan)
     for lo in range(0, npts, chunk):
         sl = slice(lo, min(npts, lo + chunk))
         k, b, g = kappa[sl], beta[sl], gamma[sl]
         brk = _breakpoints(k, b, g, nj[sl], njmax)
-        out[:, sl] = _panel_moments(_Panels.of(brk), k, b, g)
+        out[:, sl] = _panel_moments(_Panels.of(brk), k, b, g, work)
     return out[0], out[1], out[2]
+
+
+class _Work:
+    """The node arrays of :func:`_panel_moments`, allocated once and reused by every chunk.
+
+    A fresh array of a chunk's size (about 800 kB) is mapped from the operating system
+    and faults in page by page on first use: allocated per chunk, the page faults cost
+    about a fifth of the exact moments' time.
+
+    Parameters
+    ----------
+    panels : int
+        The most panels of a chunk.
+    """
+
+    def __init__(self, panels: int):
+        self._full = np.empty((6, panels * _GL_N))
+        self._half = np.empty((4, panels * _GL_HALF))
+
+    def arrays(self, panels: int):
+        """Six ``(panels, _GL_N)`` and four ``(panels, _GL_HALF)`` work arrays (views)."""
+        full = [a[:panels * _GL_N].reshape(panels, _GL_N) for a in self._full]
+        half = [a[:panels * _GL_HALF].reshape(panels, _GL_HALF) for a in self._half]
+        return full, half
 
 
 def _graded_breakpoints(beta, gamma, nj, njmax):
@@ -327,31 +365,46 @@ class _Panels:
         mid = (brk[:, :-1][keep] + half)[:, None]
         return cls(pid=pid, half=half, mid=mid, n=brk.shape[0])
 
-    def node_sincos(self):
-        """``sin(phi), cos(phi)`` at the nodes ``mid + half x``, shape ``(panels, _GL_N)``.
+    def node_sincos(self, sp, cp, half):
+        """``sin(phi), cos(phi)`` at the nodes ``mid + half x``, written to ``sp``, ``cp``
+        (shape ``(panels, _GL_N)``); ``half``: four ``(panels, _GL_HALF)`` work arrays.
 
         Trig of the panel midpoint only, by the addition theorem (every panel lies
-        inside a uniform one, so ``|half x| <= max(hu)/2 < 0.4``).
+        inside a uniform one, so ``|half x| <= max(hu)/2 < 0.4``); the rule's nodes are
+        symmetric, so the offsets' sines and cosines are those of the positive half
+        (``sin(mid -+ t) = sm ct -+ cm st``, ``cos(mid -+ t) = cm ct +- sm st``).
         """
-        ds, dc = _sincos_small(self.half[:, None] * _GL_X)
+        t, ds, dc, b = half
+        np.multiply(self.half[:, None], _GL_XP, out=t)
+        _sincos_small(t, ds, dc)
         sm, cm = np.sin(self.mid), np.cos(self.mid)
-        sp = sm * dc
-        sp += cm * ds
-        cp = cm * dc
-        cp -= sm * ds
+        lo, hi = slice(_GL_HALF - 1, None, -1), slice(_GL_HALF, None)
+        a = np.multiply(sm, dc, out=t)
+        np.multiply(cm, ds, out=b)
+        np.add(a, b, out=sp[:, hi])
+        np.subtract(a, b, out=sp[:, lo])
+        np.multiply(cm, dc, out=a)
+        np.multiply(sm, ds, out=b)
+        np.subtract(a, b, out=cp[:, hi])
+        np.add(a, b, out=cp[:, lo])
         return sp, cp
 
 
-def _scaled_weight(kk, sp, cp):
-    """``f_kappa(phi) sqrt(2 pi)`` at the nodes, from ``sin(phi)``, ``cos(phi)``. [1/rad]
+def _scaled_weight(kk, sp, cp, f, m):
+    """``f_kappa(phi) sqrt(2 pi)`` at the nodes, from ``sin(phi)``, ``cos(phi)``, written
+    to ``f`` (``m``: a work array of the same shape). [1/rad]
 
     ``f sqrt(2 pi) = exp(-kappa^2/2)/sqrt(2 pi) + m Phi(m) exp(-(kappa sin)^2/2)``,
     ``m = kappa cos(phi)``: no overflow anywhere; for ``m < 0`` the two terms cancel, but
-    only to absolute errors of order ``1e-16 exp(-kappa^2/2)`` (negligible).
+    only to absolute errors of order ``1e-16 exp(-kappa^2/2)`` (negligible). ``Phi(m)``
+    is taken as 1 for ``m >= _M_ONE`` (it is within 1e-17 of it there) and computed
+    only at the other nodes.
     """
-    m = kk * cp
-    f = ndtr(m)
-    f *= m
+    np.multiply(kk, cp, out=m)
+    np.copyto(f, m)
+    low = m < _M_ONE
+    if low.any():
+        f[low] *= ndtr(m[low])
     np.multiply(kk, sp, out=m)
     m *= m
     m *= -0.5
@@ -360,13 +413,21 @@ def _scaled_weight(kk, sp, cp):
     return f
 
 
-def _panel_moments(panels, kappa, beta, gamma):
-    """Raw moments ``(I0, I1, I2)`` per point, shape ``(3, n)``: Gauss-Legendre on ``panels``."""
+def _panel_moments(panels, kappa, beta, gamma, work=None):
+    """Raw moments ``(I0, I1, I2)`` per point, shape ``(3, n)``: Gauss-Legendre on ``panels``.
+
+    ``work``: a :class:`_Work` of at least the panels' count (a fresh one by default).
+    """
     pid = panels.pid
-    sp, cp = panels.node_sincos()
+    npan = pid.size
+    (sp, cp, f, m, e, tmp), half = (work or _Work(npan)).arrays(npan)
+    panels.node_sincos(sp, cp, half)
     kk = kappa[pid, None]
-    f = _scaled_weight(kk, sp, cp)
-    e = np.arctan2(beta[pid, None] * sp, cp + gamma[pid, None] * sp)
+    _scaled_weight(kk, sp, cp, f, m)
+    np.multiply(gamma[pid, None], sp, out=tmp)
+    tmp += cp
+    np.multiply(beta[pid, None], sp, out=m)
+    np.arctan2(m, tmp, out=e)
     wh = panels.half * (1.0 / _SQRT2PI)
     out = np.empty((3, panels.n))
     out[0] = np.bincount(pid, weights=(f @ _GL_W) * wh, minlength=panels.n)
