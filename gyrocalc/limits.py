@@ -7,8 +7,9 @@ quantiser's torus search in chunks of ``quantiser.TORUS_CHUNK_BYTES``, sweeps in
 ``sweep.CHUNK_SIZE`` rows, the simulator in 2^20 samples, Monte Carlo in 2^19 trials) or
 refused here. Worst-case run times of accepted inputs, measured on a 2-core machine
 shared with other jobs: ``solve --method exact`` on :data:`MAX_EXACT_FLOORS` floors about
-two minutes; ``simulate`` at :data:`MAX_SIM_SAMPLES` and ``error`` at
-:data:`MAX_MC_TRIALS` about half a minute each; the largest sweep (``sweep.MAX_POINTS``)
+two minutes; ``simulate`` at :data:`MAX_SIM_SAMPLES` about a minute and a half (80 s
+with two other jobs on the two cores); ``error`` at :data:`MAX_MC_TRIALS` about half a
+minute; the largest sweep (``sweep.MAX_POINTS``)
 streams for 10 to 15 minutes with its memory bounded by its chunk; the exact model of a
 clipped arc is refused beyond :data:`MAX_CLIP_ARC_TERMS` (about a minute); a sweep's real
 quantiser costs about 1 ms a quiet point (so 10^8 quiet points run for about a day) and
@@ -81,11 +82,15 @@ MAX_SIM_SAMPLES_PER_ESTIMATE = 2**20
 #: phases are held in memory, 8 bytes each, for the worst-case bound)
 MAX_SINE_SAMPLES = 2**24
 
-#: simulate: total samples per channel, points x trials x M. The simulation runs at
-#: about 14 million samples per channel per second (measured: 10 amplitudes x 1000
-#: angles x 10^4 trials = 10^8 samples in 7 s on the 2-core machine this was written
-#: on), so the limit is about 35 s of work.
-MAX_SIM_SAMPLES = 500_000_000
+#: simulate: total samples per channel, points x trials x M (the searched worst angles
+#: counted). At M = 1 (the costliest per sample: an estimate per sample) the command at
+#: the limit, `gyrocalc simulate configs/hrg-baseline.yaml --amplitudes 10 --angles 250
+#: --trials 99000` (2.49x10^8 samples), ran 80 s on the 2-core machine shared with two
+#: other jobs (53 s user, 10 s system CPU, 157 MB; /usr/bin/time): about 3 million
+#: samples a second, their normal draws a third of it, and some 10 s of worst-angle
+#: search. At 5x10^8 (the limit before) it ran 69-77 s, and 103 s with that load,
+#: where "about 35 s" was stated: the limit is halved and the time stated as measured.
+MAX_SIM_SAMPLES = 250_000_000
 
 
 #: Monte Carlo trials of `gyrocalc error` (--trials, --max-trials): the sampler draws in
@@ -181,9 +186,10 @@ def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
                         f"(MAX_SIM_POINTS); lower {knobs}", file="command line")
     total = points * trials * samples_per_estimate
     if total > MAX_SIM_SAMPLES:
-        raise SpecError(f"{total:.3g} samples per channel ({knobs} x --trials x adc.samples_per_estimate), "
-                        f"more than the limit of {MAX_SIM_SAMPLES:.3g} (MAX_SIM_SAMPLES, about half a minute); "
-                        "lower one of them", file="command line")
+        raise SpecError(f"{total:.3g} samples per channel ({knobs} x --trials x adc.samples_per_estimate: "
+                        f"{points:,} points x {trials:,} x {samples_per_estimate:,}), more than the limit of "
+                        f"{MAX_SIM_SAMPLES:.3g} (MAX_SIM_SAMPLES, about a minute and a half); lower one of them",
+                        file="command line")
 
 
 #: distinct sine-demodulation schemes (samples per estimate, f0/f_s, carrier phase) whose

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import re
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -55,3 +56,22 @@ def test_the_grid_is_checked_against_the_limits_before_any_work():
 def test_options_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         SimulateOptions().trials = 3
+
+
+def test_the_sample_limit_counts_the_searched_worst_angles_and_names_the_real_count():
+    from gyrocalc.limits import MAX_SIM_SAMPLES
+
+    spec = load_spec(BASELINE)
+    m = spec.adc.samples_per_estimate
+    # 2 amplitudes x 1 angle x trials is within the limit; the 2 worst angles searched at
+    # A_min and A_max make 2 x 3 points, 3 times as many samples: beyond it
+    trials = MAX_SIM_SAMPLES // (2 * 1 * m) // 2
+    assert 2 * 1 * trials * m <= MAX_SIM_SAMPLES < 2 * 3 * trials * m
+    with pytest.raises(SpecError, match=re.escape(f"{2 * 3 * trials * m:.3g} samples per channel") + ".*: "
+                       + re.escape(f"6 points x {trials:,} x {m:,}), more than the limit") + ".*MAX_SIM_SAMPLES"):
+        simulate(spec, options=SimulateOptions(adc_bits=16, amplitudes=2, angles=1, trials=trials))
+    # one amplitude (A_min = A_max): one searched worst angle, 1 x (angles + 1) points
+    one = load_spec(BASELINE, ["amplitude.max=200 mV", "amplitude.min=200 mV"])
+    trials = MAX_SIM_SAMPLES // (1 * 2 * m) + 1
+    with pytest.raises(SpecError, match=r": 2 points x "):
+        simulate(one, options=SimulateOptions(adc_bits=16, amplitudes=2, angles=1, trials=trials))
