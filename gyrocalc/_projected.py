@@ -64,7 +64,7 @@ Quadrature (fixed rules, vectorised over points, no loop over points):
   only, their cosines as ``sqrt(1 - sin^2)`` (every panel lies inside a uniform one, so
   the offsets are below 0.4 rad); ``Phi(m)`` is taken as 1 where ``m >= 8.5`` (within
   1e-17) and computed at the other nodes; the node arrays are one workspace reused by
-  every chunk (fresh arrays page-faulted in cost a fifth of the time). Quadrature error: about 5e-12 relative on the standard deviation
+  every chunk (fresh arrays are page-faulted in on every chunk). Quadrature error: about 5e-12 relative on the standard deviation
   (the project needs 1e-6).
 
 Moments are normalised by the computed zeroth moment (which is 1 to rounding; see
@@ -279,8 +279,8 @@ class _Work:
     """The node arrays of :func:`_panel_moments`, allocated once and reused by every chunk.
 
     A fresh array of a chunk's size (about 800 kB) is mapped from the operating system
-    and faults in page by page on first use: allocated per chunk, the page faults cost
-    about a fifth of the exact moments' time.
+    and faults in page by page on first use: allocated per chunk, six calls on 1e5
+    points took 219,000 page faults and 1.3 s of system time (39,000 and 0.3 s reused).
 
     Parameters
     ----------
