@@ -64,8 +64,8 @@ Quadrature (fixed rules, vectorised over points, no loop over points):
   only, their cosines as ``sqrt(1 - sin^2)`` (every panel lies inside a uniform one, so
   the offsets are below 0.4 rad); ``Phi(m)`` is taken as 1 where ``m >= 8.5`` (within
   1e-17) and computed at the other nodes; the node arrays are one workspace reused by
-  every chunk (fresh arrays are page-faulted in on every chunk). Quadrature error: about 5e-12 relative on the standard deviation
-  (the project needs 1e-6).
+  every chunk (fresh arrays are page-faulted in on every chunk). Quadrature error:
+  about 5e-12 relative on the standard deviation (the project needs 1e-6).
 
 Moments are normalised by the computed zeroth moment (which is 1 to rounding; see
 :func:`_raw_moments`).
