@@ -173,7 +173,11 @@ def test_several_files_and_junit_xml(tmp_path):
     msg = failures["angle_error"].get("message")
     rep = check_design(*load_design(FAIL))
     a = checks_of(rep)["angle_error"]
-    assert f"value {a.value:.4g}" in msg and "limit 0.000174533 rad" in msg and f"margin {a.margin_db:.2f} dB" in msg
+    import re
+
+    shown = re.search(r"value (\S+) rad", msg)
+    assert shown and float(shown.group(1)) == pytest.approx(a.value, rel=1e-5)      # 6 significant digits
+    assert "limit 0.000174533 rad" in msg and f"margin {a.margin_db:.2f} dB" in msg
     assert not list(tmp_path.glob(".*"))
 
 
