@@ -102,7 +102,8 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from .stages.demodulator import crest_phases, noise_gain
+from .stages.demodulator import (SchemeDistribution, crest_distribution, crest_phases, noise_gain,
+                                 phases_distribution)
 
 __all__ = [
     "ndtr",
@@ -936,8 +937,9 @@ def phases_bound_nodes(phases):
 
     Parameters
     ----------
-    phases : (c, w)
-        Signal values and demodulation weights (:mod:`gyrocalc.stages.demodulator`).
+    phases : (c, w) or SchemeDistribution
+        Signal values and demodulation weights (:mod:`gyrocalc.stages.demodulator`), or
+        their distribution (:func:`gyrocalc.stages.demodulator.sine_distribution`).
 
     Returns
     -------
@@ -950,90 +952,283 @@ def phases_bound_nodes(phases):
         ``sum_k w_k^2``. [-]
     w1 : float
         ``sum_k |w_k|``. [-]
+
+    Notes
+    -----
+    The chord's weights are sums over the samples of ``|w_k|`` times hat functions of
+    ``x_k``, linear within each chord cell: a bin of the distribution that lies within one
+    cell contributes ``sum |w_k|`` times the hats at its ``|w|``-weighted mean x, exactly.
+    The cost is that of the distribution's bins, whatever M.
     """
-    # (the same arithmetic as the plain expressions, in place and with the temporaries
-    # freed early: a few arrays of M at a time, not ten, 1.4 GB at M = 2^24)
-    w = np.abs(np.asarray(phases[1], dtype=float))
-    w = w[w > 0]
-    w1 = float(w.sum())
-    x = w / w1
-    xmax = float(x.max())
+    if isinstance(phases, SchemeDistribution):
+        d = phases
+        c1 = d.w1 * d.energy                                   # sum |c_k|
+        sa = d.sum_abs_w
+        with np.errstate(invalid="ignore", divide="ignore"):
+            # the |w|-weighted mean x of each bin (its value exactly for a bin of one value)
+            x = np.where(d.lo == d.hi, np.abs(d.lo), d.sum_c2 / np.abs(d.sum_c)) / c1
+        x, sa = x[sa > 0], sa[sa > 0]
+        w1, gain, xmax, distinct = d.w1, d.gain, d.abs_max / c1, d.distinct_abs
+    else:
+        w = np.abs(np.asarray(phases[1], dtype=float))
+        w = w[w > 0]
+        w1 = float(w.sum())
+        x, inv = np.unique(w / w1, return_inverse=True)
+        sa = np.bincount(np.ravel(inv), weights=w, minlength=x.size)
+        gain, xmax, distinct = float(np.dot(w, w)), float(x[-1]), x.size
     # exact node at every distinct x when there are few (the crest scheme has one)
-    xs = np.sort(x)
-    if np.count_nonzero(xs[1:] != xs[:-1]) + 1 <= _CHORD_NODES + 1:
-        nodes = np.unique(xs)
-        a = np.array([w1 * w[x == v].sum() for v in nodes])
-        return 1.0 / nodes, a, float(np.dot(w, w)), w1
-    del xs
+    if distinct <= _CHORD_NODES + 1:
+        nodes, inv = np.unique(x, return_inverse=True)
+        a = w1 * np.bincount(np.ravel(inv), weights=sa, minlength=nodes.size)
+        return 1.0 / nodes, a, gain, w1
     nodes = np.concatenate([[0.0], xmax / _CHORD_FACTOR ** np.arange(_CHORD_NODES, -1, -1)])
-    j = np.searchsorted(nodes, x, side="right")
-    j -= 1
-    np.clip(j, 0, nodes.size - 2, out=j)
-    t = np.take(nodes, j)                      # t = clip((x - lo) / (hi - lo), 0, 1)
-    np.subtract(x, t, out=t)
-    del x
-    t /= (nodes[1:] - nodes[:-1])[j]           # hi - lo, the same differences
-    np.clip(t, 0.0, 1.0, out=t)
-    gain = float(np.dot(w, w))
-    w *= w1                                    # w1 w
+    j = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, nodes.size - 2)
+    t = np.clip((x - nodes[j]) / (nodes[1:] - nodes[:-1])[j], 0.0, 1.0)
     a = np.zeros(nodes.size)
-    part = 1.0 - t
-    part *= w
-    np.add.at(a, j, part)                      # w1 w (1 - t)
-    np.multiply(w, t, out=part)
-    del t, w
-    j += 1
-    np.add.at(a, j, part)                      # w1 w t
+    np.add.at(a, j, w1 * sa * (1.0 - t))
+    np.add.at(a, j + 1, w1 * sa * t)
     with np.errstate(divide="ignore"):
         m_nodes = np.where(nodes > 0, 1.0 / np.where(nodes > 0, nodes, 1.0), np.inf)
     keep = a > 0
     return m_nodes[keep], a[keep], gain, w1
 
 
-def _clipping_arc(s1, s2, m, u_max, cmin, cmax, phases=None):
+#: clipped arcs whose exact model sums at most this many terms (rows x inputs x codes x
+#: distinct sample values; about 0.3 s here) are computed exactly, larger ones bounded
+#: from the scheme's bins (:func:`_arc_bound`)
+_ARC_EXACT_TERMS = 1_000_000
+#: the bound's grid of sample inputs: at least this many points per LSB ...
+_ARC_PER_LSB = 1024
+#: ... and at most this many points in all (coarser for inputs of thousands of LSB)
+_ARC_GRID_MAX = 2**17
+#: the bound is raised by this factor: an allowance for the round-off of the exact
+#: model's level sums and of the bound's own sums (both about 1e-13)
+_ARC_ROUNDOFF = 1e-9
+
+
+def _clipping_arc(s1, s2, m, u_max, cmin, cmax, phases=None, enough=None):
     """RMS-error coefficient bound [LSB] where one channel's samples reach the clipping.
 
     Near the angle where one envelope is at its peak (alpha ~ 90 deg for U1) the angle
     error weighs that channel by |cos alpha| <= sin(delta), delta the half-width of the
     arc over which its samples can reach the clipping levels; the other channel is
     bounded by the torus coefficient (applied by the caller). Returns ``sin(delta) R``,
-    R the largest RMS error of the clipped channel's crest estimate over that arc:
-    evaluated exactly on 600 inputs from the start of the arc to the peak where the
-    noise is below :data:`CLASSICAL_SIGMA_LSB`, and bounded above that by
+    R the largest RMS error of the clipped channel's estimate over that arc at 600
+    inputs from the start of the arc to the peak where the noise is below
+    :data:`CLASSICAL_SIGMA_LSB`, and bounded above that by
     sqrt(s^2 + 1/12) + max(0, u_max - cmax) (clipping moves a code towards the signal
     unless the signal itself is beyond the last level, and the unclipped mean-square
     error is classical there), times ``sum |w_k|`` for other schemes (``phases``; the
     estimate's error is a weighted sum of the samples' errors).
+
+    ``phases``: the samples ``(c, w)`` or their distribution
+    (:class:`~gyrocalc.stages.demodulator.SchemeDistribution`); None is the crest scheme
+    of ``m`` samples. R is the exact model's (the samples' moments summed over the
+    scheme's distinct values) where that sums at most :data:`_ARC_EXACT_TERMS` terms,
+    else the upper bound :func:`_arc_bound` from the scheme's bins, whose cost does not
+    depend on the number of distinct values.
+
+    ``enough`` (per row, optional): a value up to which the caller's result does not
+    depend on the arc; rows whose triangle-inequality bound
+    ``sin(delta) W1 (1/2 + s + max(0, max|u| - cmax))`` is within it take that bound
+    without the model.
     """
     out = np.zeros(np.shape(u_max))
     t = np.linspace(0.0, 1.0, 600)
-    ph = crest_phases(int(m)) if phases is None else phases
-    w1 = float(np.abs(ph[1]).sum())
-    # the exact model's cost, refused up front beyond MAX_CLIP_ARC_TERMS (it grows with the
-    # scheme's distinct sample values, about M/2 for sine demodulation at an incoherent ratio)
-    terms = 0
-    for ch_s in (s1, s2):
-        small = (ch_s < CLASSICAL_SIGMA_LSB) & (ch_s > 0)
-        if np.any(small):
-            terms += int(np.count_nonzero(small)) * t.size * (2 * _window(ch_s[small]) + 2)
-    if terms:
-        from .limits import check_clip_arc
-
-        values = int(np.unique(np.asarray(ph[0], float)).size)
-        check_clip_arc(terms * values, values, int(np.size(ph[0])))
+    d = (crest_distribution(int(m)) if phases is None else
+         phases if isinstance(phases, SchemeDistribution) else phases_distribution(phases))
+    w1 = d.w1
     for ch_s in (s1, s2):
         reach = _WINDOW_SIGMAS * ch_s + 1.0
         u_lo = np.minimum(cmax + 0.5 - reach, u_max)
         r = w1 * (np.sqrt(ch_s * ch_s + 1.0 / 12.0) + np.maximum(u_max - cmax, 0.0))
-        small = ch_s < CLASSICAL_SIGMA_LSB
-        if np.any(small):
-            u = u_lo[small, None] + (u_max - u_lo)[small, None] * t
-            mu, var = _estimate_mean_var(u, ch_s[small, None], cmin[small, None], cmax[small, None], ph)
-            r[small] = np.sqrt(np.max((mu - u) ** 2 + var, axis=-1))
         with np.errstate(invalid="ignore", divide="ignore"):
             sin_delta = np.sqrt(np.maximum(1.0 - (np.maximum(u_lo, 0.0) / u_max) ** 2, 0.0))
+        small = ch_s < CLASSICAL_SIGMA_LSB
+        if enough is not None:
+            top = np.maximum(np.abs(u_lo), np.abs(u_max)) * d.abs_max
+            tri = w1 * (0.5 + ch_s + np.maximum(np.maximum(top - cmax, top + cmin), 0.0))
+            settled = small & (sin_delta * tri <= enough * (1.0 - 1e-12))
+            r = np.where(settled, tri, r)
+            small = small & ~settled
+        if np.any(small):
+            u = u_lo[small, None] + (u_max - u_lo)[small, None] * t
+            terms = int(np.count_nonzero(small)) * t.size * (2 * _window(ch_s[small]) + 2) * d.lo.size
+            if d.exact and terms <= _ARC_EXACT_TERMS:
+                mu, var = np.zeros(u.shape), np.zeros(u.shape)
+                for ck, sw, sw2 in zip(d.lo, d.sum_w, d.sum_w2):
+                    a1, b1 = sample_moments(u * ck, ch_s[small, None], cmin[small, None], cmax[small, None])
+                    mu += sw * a1
+                    var += sw2 * b1
+                r[small] = np.sqrt(np.max((mu - u) ** 2 + var, axis=-1))
+            else:
+                for i, row in enumerate(np.flatnonzero(small)):
+                    r[row] = _arc_bound_kept(d, u[i], float(ch_s[row]), float(cmin[row]), float(cmax[row]))
         out = np.maximum(out, sin_delta * r)
     return out
+
+
+#: bounds of clipped arcs computed so far (a search asks for the same rows again, and
+#: both channels of equal noise), newest last, at most _ARC_KEPT of them
+_ARC_BOUNDS: dict = {}
+_ARC_KEPT = 256
+
+
+def _arc_bound_kept(d, u, s, cmin, cmax):
+    """:func:`_arc_bound`, kept for the same distribution and arguments."""
+    key = (id(d), s, cmin, cmax, float(u[0]), float(u[-1]), u.size)
+    hit = _ARC_BOUNDS.get(key)
+    if hit is not None and hit[0] is d:
+        return hit[1]
+    r = _arc_bound(d, u, s, cmin, cmax)
+    if len(_ARC_BOUNDS) >= _ARC_KEPT:
+        del _ARC_BOUNDS[next(iter(_ARC_BOUNDS))]
+    _ARC_BOUNDS[key] = (d, r)                     # the distribution held: its id stays its own
+    return r
+
+
+def _grid_parts(k, i0, n, s, cmin, cmax):
+    """:func:`_grid_direct` at ``y_i = (i0 + i) / k``, i < n: the inputs whose codes summed
+    cannot reach the end codes are taken from one period (their parts repeat with y's
+    integer part, to round-off). [LSB, LSB^2]"""
+    h = int(math.ceil(_WINDOW_SIGMAS * s)) + 2
+    g = i0 + np.arange(n, dtype=np.int64)
+    r = g // k
+    inner = (r - h - 1 > cmin) & (r + h + 1 < cmax)
+    # (without noise, rounding half to even does not repeat with period 1)
+    if s == 0 or np.count_nonzero(inner) < 4 * k:
+        return _grid_direct(k, i0, n, s, cmin, cmax)
+    mu0, _, pos0, below0, neg0 = _grid_direct(k, 0, k, s, -2 * h - 4, 2 * h + 4)   # one period at r = 0
+    f = g - r * k                                          # k frac(y)
+    mu, pos, below, neg = mu0[f] + r, pos0[f], below0[f], neg0[f]
+    outer = np.flatnonzero(~inner)
+    if outer.size:
+        rows = np.split(outer, np.flatnonzero(np.diff(outer) > 1) + 1)
+        for run in rows:
+            m_, _, p_, b_, n_ = _grid_direct(k, int(g[run[0]]), run.size, s, cmin, cmax)
+            mu[run], pos[run], below[run], neg[run] = m_, p_, b_, n_
+    return mu, np.clip(r, cmin, cmax).astype(float), pos, below, neg
+
+
+def _grid_direct(k, i0, n, s, cmin, cmax):
+    """One sample's moments at the inputs ``y_i = (i0 + i) / k``, i < n [LSB], in the parts the
+    arc's bound needs (``k`` even).
+
+    With ``r = clip(floor(y), cmin, cmax)`` and ``D = Q - r`` (``Q`` the code of y plus
+    noise s [LSB]): ``mu = E[Q]``, ``r``, ``E[D+^2]``, ``E[(D + 1)+^2]`` and ``E[D-^2]``
+    (``D+ = max(D, 0)``, ``D- = min(D, 0)``), summed over the codes within 8.5 s + 2 of
+    r (the rest carries less than 1e-17 of the probability). The thresholds' distances
+    to the inputs are multiples of 1/k, so the normal distribution is evaluated once on
+    that lattice. [LSB, LSB^2]
+    """
+    g = i0 + np.arange(n, dtype=np.int64)                 # k y
+    r = np.clip(g // k, cmin, cmax).astype(np.int64)
+    h = int(math.ceil(_WINDOW_SIGMAS * s)) + 2
+    m = np.arange(1, h + 1, dtype=np.int64)
+    up = r[:, None] + m                                   # codes above r
+    down = r[:, None] - m + 1                             # P(Q < down) = P(Q <= r - m)
+    n_ge = g[:, None] - k * up + k // 2                   # k (y - up + 1/2)
+    n_lt = k * down - k // 2 - g[:, None]                 # k (down - 1/2 - y)
+    if s > 0:
+        lo = int(min(n_ge.min(), n_lt.min()))
+        table = ndtr(np.arange(lo, int(max(n_ge.max(), n_lt.max())) + 1) / (k * s))
+        p_ge = np.where(up > cmax, 0.0, table[n_ge - lo])
+        p_lt = np.where(down <= cmin, 0.0, table[n_lt - lo])
+    else:
+        q0 = np.clip(np.rint(g / k), cmin, cmax)[:, None]
+        p_ge = (q0 >= up).astype(float)
+        p_lt = (q0 < down).astype(float)
+    odd = 2.0 * m - 1.0
+    mu = r + p_ge.sum(axis=1) - p_lt.sum(axis=1)
+    pos = p_ge @ odd
+    pos_below = (1.0 - p_lt[:, 0]) + p_ge @ (odd + 2.0)   # E[(Q - r + 1)+^2]
+    neg = p_lt @ odd
+    return mu, r.astype(float), pos, pos_below, neg
+
+
+def _arc_bound(d, u, s, cmin, cmax):
+    """An upper bound of the clipped channel's largest RMS estimate error over inputs u. [LSB]
+
+    The exact model is ``R^2(u) = (sum_k w_k mu(u c_k) - u)^2 + sum_k w_k^2 v(u c_k)``
+    (``mu``, ``v``: one sample's mean and variance, :func:`sample_moments`). Two facts
+    bound it from the scheme's bins without visiting its distinct values:
+
+    - ``mu`` is nondecreasing in its input (the quantiser is, for every noise value), so
+      over a bin whose inputs ``u c_k`` lie in a grid cell ``[y_a, y_b]`` (or two),
+      ``sum w_k mu`` lies between the bin's ``sum w_k`` times ``mu(y_a)`` and ``mu(y_b)``;
+    - with ``D = Q - j`` for an integer j, ``E[D+^2]`` is nondecreasing and ``E[D-^2]``
+      nonincreasing in the input, so on the cell ``v <= E[D+^2](y_b) + E[D-^2](y_a) -
+      min (E D)^2`` over ``E D`` in ``[mu(y_a) - j, mu(y_b) - j]``.
+
+    The grid has :data:`_ARC_PER_LSB` points per LSB (at most :data:`_ARC_GRID_MAX` in
+    all, and cells at least as wide as a bin's inputs); where it would need cells wider
+    than 1/4 LSB the triangle inequality's ``W1 (1/2 + s + max(0, max|u| - cmax))`` is
+    taken instead (``sqrt E (Q - y)^2`` is at most that for each sample, and the
+    estimate's RMS error at most their ``|w_k|``-weighted sum), and it is taken wherever
+    it is the smaller. The result is raised by :data:`_ARC_ROUNDOFF`.
+
+    Parameters
+    ----------
+    d : SchemeDistribution
+        The scheme's bins.
+    u : ndarray
+        The envelope's inputs. [LSB]
+    s : float
+        Per-sample noise, below :data:`CLASSICAL_SIGMA_LSB`. [LSB]
+    cmin, cmax : float
+        The end codes. [code]
+    """
+    top = float(np.max(np.abs(u))) * d.abs_max
+    width = float(np.max(np.abs(u))) * float(np.max(d.hi - d.lo))
+    # cells of 1/k LSB, k even, at most 1/_ARC_PER_LSB, at least a bin's inputs wide
+    k = 2 * int(0.5 / max(1.0 / _ARC_PER_LSB, width * (1.0 + 1e-9), 2.0 * top / _ARC_GRID_MAX))
+    triangle = d.w1 * (0.5 + s + max(0.0, top - cmax, top + cmin))
+    if k < 4:
+        return triangle
+    i0 = math.floor(-top * k) - 2
+    n = math.ceil(top * k) - i0 + 3
+    grid = (i0 + np.arange(n)) / k
+    mu, ref, pos, pos_below, neg = _grid_parts(k, i0, n, s, int(cmin), int(cmax))
+    # the variance's bound on each cell [grid[i], grid[i + 1]], about j = ref[i]
+    lo_m, hi_m = mu[:-1] - ref[:-1], mu[1:] - ref[:-1]
+    minsq = np.where(lo_m * hi_m <= 0.0, 0.0, np.minimum(lo_m * lo_m, hi_m * hi_m))
+    right = np.where(ref[1:] == ref[:-1], pos[1:], pos_below[1:])
+    vcell = np.maximum(right + neg[:-1] - minsq, 0.0)
+    last = vcell.size - 1
+    sw, sw2 = d.sum_w, d.sum_w2
+    pos = np.where(sw > 0, sw, 0.0)
+    neg = sw - pos
+    dmu = np.diff(mu)
+    best = 0.0
+    for uu in np.array_split(u, max(1, u.size * d.lo.size // 2**18)):
+        if d.exact:
+            # one value a bin: its input y lies in the cell [grid[ia], grid[ia + 1]] (to
+            # round-off, within _ARC_ROUNDOFF); k y - i0 > 0 is floored by the conversion
+            y = np.multiply.outer(uu * k, d.lo)
+            y -= i0
+            ia = y.astype(np.int64)
+            del y
+            v = vcell[ia]
+            ma, dm = mu[ia], dmu[ia]
+            lo_sum = ma @ sw + dm @ neg
+            hi_sum = ma @ sw + dm @ pos
+        else:
+            y1, y2 = uu[:, None] * d.lo, uu[:, None] * d.hi
+            ymin, ymax = np.minimum(y1, y2), np.maximum(y1, y2)
+            ia = np.floor(ymin * k).astype(np.int64) - i0
+            ia -= grid[ia] > ymin
+            ib = np.ceil(ymax * k).astype(np.int64) - i0
+            ib += grid[ib] < ymax
+            cells = np.maximum(ib - 1, ia)               # the last cell the inputs reach
+            v = vcell[np.minimum(ia, last)]
+            for j in (1, 2):                             # a bin's inputs span at most three cells
+                v = np.maximum(v, vcell[np.minimum(np.minimum(ia + j, cells), last)])
+            ma, mb = mu[ia], mu[ib]
+            lo_sum = ma @ pos + mb @ neg
+            hi_sum = mb @ pos + ma @ neg
+        r2 = np.maximum((lo_sum - uu) ** 2, (hi_sum - uu) ** 2) + v @ sw2
+        best = max(best, float(np.max(r2)))
+    return min(math.sqrt(best) * (1.0 + _ARC_ROUNDOFF), triangle)
 
 
 #: the table's nodes: s = 1.5 * 2^(-k / 32), k = 0, 1, ... (2.2 % apart)
@@ -1298,31 +1493,32 @@ def _with_clipping(w, ps: _PerSample, x: Readout, lsb, arcs):
     return out
 
 
-#: sampling schemes kept between calls (their M samples' values and weights, 16 bytes a
-#: sample), oldest first; a sweep over sample rates has one scheme per point
+#: sampling schemes kept between calls (their distributions and chord nodes, at most
+#: a few MB each whatever M), oldest first; a sweep over sample rates has one scheme per point
 _PHASE_CACHE: dict = {}
-#: the most samples the cache holds in all (256 MB); the newest scheme is always kept
-PHASE_CACHE_SAMPLES = 2**24
+#: the most bytes the cache's distributions hold in all; the newest scheme is always kept
+PHASE_CACHE_BYTES = 64 * 1024 * 1024
 
 
 def _sine_phases_cached(m: int, ratio: float, phase: float):
+    """The sine scheme's distribution (:func:`~gyrocalc.stages.demodulator.sine_distribution`)
+    and chord nodes (:func:`phases_bound_nodes`), kept between calls."""
     key = (m, ratio, phase)
     if key not in _PHASE_CACHE:
-        from .stages.demodulator import sine_phases
+        from .stages.demodulator import sine_distribution
 
-        ph = sine_phases(m, ratio, phase)
-        held = sum(k[0] for k in _PHASE_CACHE)
+        dist = sine_distribution(m, ratio, phase)
+        held = sum(v[0].nbytes for v in _PHASE_CACHE.values())
         for old in list(_PHASE_CACHE):
-            if held + m <= PHASE_CACHE_SAMPLES:
+            if held + dist.nbytes <= PHASE_CACHE_BYTES:
                 break
-            held -= old[0]
-            del _PHASE_CACHE[old]
-        _PHASE_CACHE[key] = (ph, phases_bound_nodes(ph))
+            held -= _PHASE_CACHE.pop(old)[0].nbytes
+        _PHASE_CACHE[key] = (dist, phases_bound_nodes(dist))
     return _PHASE_CACHE[key]
 
 
 def _worst_case_phases(cached, x: Readout, *, table=False, coarse=False):
-    """:func:`worst_case` for one scheme other than crest (its phases and chord nodes). [rad]"""
+    """:func:`worst_case` for one scheme other than crest (its distribution and chord nodes). [rad]"""
     phases, (m_nodes, a_nodes, gain, _) = cached
     lsb = x.lsb
     ps = _per_sample(x.noise_v / math.sqrt(gain) / lsb, x.dither_v / lsb, x.correlation, x.noise_ratio)
@@ -1335,23 +1531,37 @@ def _worst_case_phases(cached, x: Readout, *, table=False, coarse=False):
         tw = (torus_worst(rs1, rs2, rrho, mm, coarse=True).w if coarse else
               torus_coefficient(rs1, rs2, rrho, mm, table=table))
         w[rest] = np.sqrt((tw.reshape(rest.size, k) ** 2) @ a_nodes)
-    return _with_clipping(w, ps, x, lsb, _PhaseArcs(ps, x, lsb, phases))
+    return _with_clipping(w, ps, x, lsb, _PhaseArcs(ps, x, lsb, phases, w))
 
 
 @dataclass(frozen=True)
 class _PhaseArcs:
-    """The clipped arc's bound of rows of one sine scheme (:func:`_clipping_arc` with its phases)."""
+    """The clipped arc's bound of rows of one sine scheme (:func:`_clipping_arc` with its distribution)."""
 
     ps: _PerSample
     x: Readout
     lsb: np.ndarray
     phases: object
+    w: np.ndarray
+
+    def enough(self, sel):
+        """Per row of ``sel``, the arc up to which :func:`_with_clipping`'s result does not
+        depend on it (its bound, ``sqrt(2) max(arc, w)`` or ``arc + w`` times LSB / A_lo,
+        stays within ``max(w LSB / A_min, sqrt(2) w LSB / A_lo)``). [LSB]"""
+        ps, x, lsb = self.ps, self.x, self.lsb
+        cmin, cmax = quantiser_levels(x.bits[sel], x.enob_loss[sel])
+        w, a_min, lsb = self.w[sel], x.amplitude_min_v[sel], lsb[sel]
+        reach = _WINDOW_SIGMAS * np.maximum(ps.s1[sel], ps.s2[sel]) + 1.0
+        a_lo = np.maximum(a_min, (cmax + 0.5 - reach) * lsb)
+        both = x.amplitude_max_v[sel] / lsb / np.sqrt(2.0) + reach > cmax + 0.5
+        out = w * lsb / a_min
+        return np.where(both, np.maximum(w, out * a_lo / (np.sqrt(2.0) * lsb)), out * a_lo / lsb - w)
 
     def __call__(self, sel):
         ps, x, lsb = self.ps, self.x, self.lsb
         cmin, cmax = quantiser_levels(x.bits[sel], x.enob_loss[sel])
         return _clipping_arc(ps.s1[sel], ps.s2[sel], 1, x.amplitude_max_v[sel] / lsb[sel], cmin, cmax,
-                             phases=self.phases)
+                             phases=self.phases, enough=self.enough(sel))
 
 
 #: relative difference below which two angles' RMS errors are a tie (far above the

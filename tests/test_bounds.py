@@ -75,15 +75,15 @@ def test_repeated_points_are_searched_once(monkeypatch, batch_sizes):
 
 def test_sine_scheme_cache_is_bounded(monkeypatch):
     monkeypatch.setattr(Q, "_PHASE_CACHE", {})
-    monkeypatch.setattr(Q, "PHASE_CACHE_SAMPLES", 3000)
     first = Q._sine_phases_cached(1000, 0.1234, 0.0)
+    monkeypatch.setattr(Q, "PHASE_CACHE_BYTES", first[0].nbytes)
     for m in (1000, 1200, 1400, 1600):
         Q._sine_phases_cached(m, 0.3, 0.0)
-    assert sum(k[0] for k in Q._PHASE_CACHE) <= 3000
+    assert len(Q._PHASE_CACHE) == 1 or sum(v[0].nbytes for v in Q._PHASE_CACHE.values()) <= Q.PHASE_CACHE_BYTES
     assert (1600, 0.3, 0.0) in Q._PHASE_CACHE           # the newest is kept
     assert (1000, 0.1234, 0.0) not in Q._PHASE_CACHE    # the oldest went first
     again = Q._sine_phases_cached(1000, 0.1234, 0.0)     # recomputed, equal
-    np.testing.assert_allclose(again[0][1], first[0][1], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(again[0].sum_w, first[0].sum_w, rtol=0, atol=1e-15)
 
 
 def test_estimate_moments_groups_weights_as_the_plain_sum():
@@ -222,18 +222,6 @@ def test_simulate_limits_count_the_searched_worst_angles(monkeypatch, args, limi
 #: a realistic read-out, sine demodulation at 10 MHz of a 6 kHz carrier, 10 estimates a
 #: second: M = 10^6 samples per estimate of some 32,000 distinct values, at a noise floor
 #: low enough that the samples reach the clipping levels
-_LARGE_M = textwrap.dedent("""\
-    target: {angle_error: 0.01 deg, level: 1 sigma, angle: electrical}
-    sensor: {frequency: 6 kHz}
-    amplitude: {min: 200 mV, max: 2 V}
-    noise_floor: -130 dB
-    noise_reference: full_scale
-    correlation: 0.2
-    adc: {full_scale: 2.5 V, sample_rate: 10 MHz}
-    readout: {estimate_rate: 10 Hz, demodulation: sine}
-    """)
-
-
 def test_clipped_arc_of_one_channel_equals_the_estimate_moments():
     from gyrocalc.stages.demodulator import sine_phases
 
@@ -247,44 +235,8 @@ def test_clipped_arc_of_one_channel_equals_the_estimate_moments():
     np.testing.assert_allclose(var, v1, rtol=1e-14)
 
 
-def test_large_m_sine_solve_is_refused_before_the_clipped_arc(monkeypatch):
-    import yaml
-
-    from gyrocalc import budget
-    from gyrocalc.errors import SpecError
-    from gyrocalc.spec import validate_spec
-
-    calls = []
-    real = Q.sample_moments
-
-    def counted(*args, **kwargs):
-        calls.append(1)
-        if len(calls) > 200:           # the arc's loop: one call per distinct sample value
-            raise AssertionError("the clipped arc's per-value loop ran")
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(Q, "sample_moments", counted)
-    spec = validate_spec(yaml.safe_load(_LARGE_M))
-    with pytest.raises(SpecError, match=r"adc.samples_per_estimate: .*32,217 distinct values of 1,000,000 samples "
-                                        r"per estimate .*\(MAX_CLIP_ARC_TERMS"):
-        budget.solve(spec)
-
-
-def test_large_m_sine_solve_is_one_line_exit_2(tmp_path):
-    spec = tmp_path / "large-m.yaml"
-    spec.write_text(_LARGE_M)
-    out = tmp_path / "out.json"
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    run = subprocess.run([sys.executable, "-m", "gyrocalc", "solve", str(spec), "-o", str(out)],
-                         capture_output=True, text=True, env=env, timeout=120)
-    assert run.returncode == 2
-    assert run.stderr.count("\n") == 1 and "limit of 6e+07 (MAX_CLIP_ARC_TERMS" in run.stderr
-    assert list(tmp_path.iterdir()) == [spec]
-
-
-def test_clipped_arc_limit_leaves_a_coherent_scheme_alone():
+def test_clipped_arc_of_a_coherent_scheme():
     from gyrocalc.stages.demodulator import sine_phases
-    from gyrocalc.errors import SpecError
 
     # the rows of the large-M solve at its arc: 6 bits, samples up to 25.6 LSB, s < 1.5 LSB
     s = np.array([0.6, 1.1])
@@ -293,30 +245,6 @@ def test_clipped_arc_limit_leaves_a_coherent_scheme_alone():
     # f0/f_s = 1/16: 9,600 samples per estimate of a handful of distinct values
     arc = Q._clipping_arc(s, s, 1, u_max, cmin, cmax, phases=sine_phases(9600, 1.0 / 16.0, 0.0))
     assert np.all(np.isfinite(arc)) and np.all(arc > 0)
-    with pytest.raises(SpecError, match=r"of 1,000,000 samples per estimate .*MAX_CLIP_ARC_TERMS"):
-        Q._clipping_arc(s, s, 1, u_max, cmin, cmax, phases=sine_phases(1_000_000, 6e3 / 1e7, 0.0))
-
-
-def test_sine_scheme_reduction_holds_few_arrays_of_m():
-    import tracemalloc
-
-    from gyrocalc.stages.demodulator import sine_phases
-
-    m = 2**21                                          # 16 MB an array
-    tracemalloc.start()
-    try:
-        ph = sine_phases(m, 6e3 / 1e7, 0.3)
-        made = tracemalloc.get_traced_memory()[1]
-        tracemalloc.reset_peak()
-        base = tracemalloc.get_traced_memory()[0]
-        nodes = Q.phases_bound_nodes(ph)
-        peak = tracemalloc.get_traced_memory()[1] - base
-    finally:
-        tracemalloc.stop()
-    assert made <= 2.5 * 8 * m                         # c and w (was five arrays of M)
-    assert peak <= 4.5 * 8 * m                         # w, x, the node indices, t (was ten)
-    # the chord bound's weights sum to W1^2 (sum_j a_j = W1 sum_k |w_k|)
-    assert math.isclose(nodes[1].sum(), nodes[3] ** 2, rel_tol=1e-12)
 
 
 def test_more_sine_schemes_than_the_limit_are_refused_before_their_bounds():

@@ -46,6 +46,10 @@ __all__ = [
     "crest_phases",
     "sine_phases",
     "scheme_phases",
+    "SchemeDistribution",
+    "crest_distribution",
+    "sine_distribution",
+    "phases_distribution",
     "noise_gain",
     "Timing",
     "ChainError",
@@ -114,6 +118,236 @@ def sine_phases(samples_per_estimate: int, frequency_ratio: float, carrier_phase
     if not e > 1e-9 * m:
         raise ValueError("the samples fall on the carrier's zero crossings: they carry no signal")
     return c, c / e
+
+
+#: sine schemes of at most this many samples are summarised from their samples, computed
+#: as :func:`sine_phases` computes them (the same values to the last bit); longer ones from
+#: one carrier period (a rational f0/f_s) or from bins of the signal value
+DIRECT_SAMPLES = 2**16
+#: the longest carrier period in samples (the denominator q of f0/f_s = p/q) summarised
+#: period by period
+_MAX_PERIOD = 2**16
+#: a rational p/q stands for f0/f_s when the phase they give differs by at most this many
+#: carrier periods over the whole estimate (|f0/f_s - p/q| M; the round-off of the phase
+#: sine_phases computes is about 1e-12 periods at M = 2^24)
+_PERIOD_DRIFT = 1e-11
+#: bins of the signal value of an incoherent scheme beyond DIRECT_SAMPLES, and the
+#: samples computed at a time while they are filled
+_BINS = 2**13
+_CHUNK = 2**20
+#: the chord bound's cells (quantiser.phases_bound_nodes): 2^-j of the largest |c_k|,
+#: j = 0 .. _CHORD_EDGES - 1; the bins of an incoherent scheme never straddle them
+_CHORD_EDGES = 8
+
+
+@dataclass(frozen=True)
+class SchemeDistribution:
+    """The distribution of a scheme's signal values and weights, in bins of the signal value.
+
+    A scheme whose weights are ``w_k = c_k / E`` (``E = sum_j c_j^2``: the crest and the
+    sine schemes) is summarised by bins of ``c``: each holds the samples with ``c_k`` in
+    ``[lo, hi]`` (never both signs), their count and the sums of ``c_k`` and ``c_k^2``.
+    A bin with ``lo == hi`` holds one value exactly (every bin of a scheme summarised from
+    its samples or from one carrier period); the bins of a long incoherent scheme are
+    narrow intervals. Its size does not grow with M.
+
+    Attributes
+    ----------
+    samples : int
+        M. [-]
+    lo, hi : ndarray
+        The lowest and highest ``c_k`` in each bin (ascending, ``lo <= hi``). [-]
+    count : ndarray
+        Samples in each bin. [-]
+    sum_c, sum_c2 : ndarray
+        ``sum c_k`` and ``sum c_k^2`` over each bin's samples. [-]
+    sum_w, sum_w2 : ndarray
+        ``sum w_k`` and ``sum w_k^2`` over each bin's samples. [-]
+    gain : float
+        ``g = sum_k w_k^2``, the noise gain (:func:`noise_gain`). [-]
+    w1 : float
+        ``W1 = sum_k |w_k|``. [-]
+    energy : float
+        ``E = sum_k c_k^2``. [-]
+    abs_max : float
+        ``max_k |c_k|``. [-]
+    distinct_abs : int
+        Distinct nonzero ``|c_k|`` (exact for bins of one value; more than the chord's
+        nodes, 9, for a binned scheme). [-]
+    """
+
+    samples: int
+    lo: np.ndarray
+    hi: np.ndarray
+    count: np.ndarray
+    sum_c: np.ndarray
+    sum_c2: np.ndarray
+    sum_w: np.ndarray
+    sum_w2: np.ndarray
+    gain: float
+    w1: float
+    energy: float
+    abs_max: float
+    distinct_abs: int
+
+    @property
+    def sum_abs_w(self) -> np.ndarray:
+        """``sum |w_k|`` over each bin (a bin holds one sign). [-]"""
+        return np.abs(self.sum_w)
+
+    @property
+    def exact(self) -> bool:
+        """True when every bin holds one value of ``c`` exactly."""
+        return bool(np.all(self.lo == self.hi))
+
+    @property
+    def nbytes(self) -> int:
+        """The bytes the arrays hold. [B]"""
+        return sum(a.nbytes for a in (self.lo, self.hi, self.count, self.sum_c, self.sum_c2, self.sum_w,
+                                      self.sum_w2))
+
+
+def _of_values(c, count, weights=None, m=None) -> SchemeDistribution:
+    """The distribution of values ``c`` repeated ``count`` times (one bin per distinct
+    value); ``weights``: the samples' weights themselves, whose sums are then taken as
+    :func:`noise_gain` and the quantiser's reduction take them from the samples."""
+    c = np.asarray(c, dtype=float)
+    count = np.asarray(count, dtype=float)
+    vals, inv = np.unique(c, return_inverse=True)
+    inv = np.ravel(inv)
+    n = np.bincount(inv, weights=count, minlength=vals.size)
+    keep = n > 0
+    sc = np.bincount(inv, weights=count * c, minlength=vals.size)
+    sc2 = np.bincount(inv, weights=count * c * c, minlength=vals.size)
+    energy = float(np.dot(count, c * c))
+    if weights is not None:
+        # the sums as the exact clipped-arc model takes them from the samples
+        w = np.asarray(weights, dtype=float)
+        sw = np.bincount(inv, weights=w, minlength=vals.size)
+        sw2 = np.bincount(inv, weights=w * w, minlength=vals.size)
+        gain, w1 = float(np.dot(w, w)), float(np.abs(w).sum())
+    else:
+        sw, sw2 = sc / energy, sc2 / (energy * energy)
+        gain, w1 = float(np.dot(count, c * c)) / energy ** 2, float(np.dot(count, np.abs(c))) / energy
+    absv = np.abs(vals[keep])
+    return SchemeDistribution(int(count.sum()) if m is None else int(m), vals[keep], vals[keep].copy(), n[keep],
+                              sc[keep], sc2[keep], sw[keep], sw2[keep], gain, w1, energy, float(absv.max()),
+                              int(np.unique(absv[absv > 0]).size))
+
+
+def phases_distribution(phases) -> SchemeDistribution:
+    """The :class:`SchemeDistribution` of given samples ``(c, w)`` with ``w = c / sum c^2``.
+
+    Raises
+    ------
+    ValueError
+        When the weights are not ``c / sum c^2`` (to round-off).
+    """
+    c = np.asarray(phases[0], dtype=float)
+    w = np.asarray(phases[1], dtype=float)
+    if c.shape != w.shape or not np.allclose(w, c / float(np.dot(c, c)), rtol=1e-9, atol=0.0):
+        raise ValueError("the scheme's weights must be its signal values over their sum of squares, c / sum c^2")
+    return _of_values(c, np.ones(c.size), w)
+
+
+def crest_distribution(samples_per_estimate: int) -> SchemeDistribution:
+    """The :class:`SchemeDistribution` of :func:`crest_phases` (two values, any M)."""
+    m = int(samples_per_estimate)
+    if m <= DIRECT_SAMPLES:
+        return phases_distribution(crest_phases(m))
+    up, down = (m + 1) // 2, m // 2
+    n = np.array([float(down), float(up)])
+    return SchemeDistribution(m, np.array([-1.0, 1.0]), np.array([-1.0, 1.0]), n, np.array([-n[0], n[1]]), n.copy(),
+                              np.array([-n[0], n[1]]) / m, n / (float(m) * m), 1.0 / m, 1.0, float(m), 1.0, 1)
+
+
+def _period(ratio: float, m: int):
+    """(p, q) with ``|ratio - p/q| M`` within :data:`_PERIOD_DRIFT`, q <= min(M, _MAX_PERIOD); or None."""
+    from fractions import Fraction
+
+    f = Fraction(ratio).limit_denominator(_MAX_PERIOD)
+    p, q = f.numerator, f.denominator
+    if q > m or abs(ratio - p / q) * m > _PERIOD_DRIFT:
+        return None
+    return p, q
+
+
+def _sine_values(k, ratio, phase):
+    """``cos(2 pi (ratio k mod 1) + phase)`` as :func:`sine_phases` computes it (in place)."""
+    c = np.asarray(k, dtype=float)
+    c *= float(ratio)
+    np.mod(c, 1.0, out=c)
+    c *= 2.0 * math.pi
+    c += float(phase)
+    np.cos(c, out=c)
+    return c
+
+
+def sine_distribution(samples_per_estimate: int, frequency_ratio: float,
+                      carrier_phase_rad: float = 0.0) -> SchemeDistribution:
+    """The :class:`SchemeDistribution` of :func:`sine_phases`, at a cost that does not grow with M
+    beyond O(M) vector work.
+
+    Up to :data:`DIRECT_SAMPLES` samples it is taken from the samples themselves (the same
+    values). Beyond, a rational ``f0/f_s = p/q`` (q at most 2^16, within round-off over
+    the estimate) repeats after q samples: the period's q values, each counted
+    ``M // q`` times plus once more for the first ``M mod q``. Any other ratio: the
+    samples (computed 2^20 at a time, as :func:`sine_phases` does) sorted into
+    :data:`_BINS` uniform bins of ``c`` whose edges include 0 and the chord bound's cells
+    (a value within round-off of an edge may fall in the bin beside it).
+
+    Raises
+    ------
+    ValueError
+        As :func:`sine_phases`: when the samples carry no signal.
+    """
+    m = int(samples_per_estimate)
+    if m <= DIRECT_SAMPLES:
+        c, w = sine_phases(m, frequency_ratio, carrier_phase_rad)
+        return _of_values(c, np.ones(m), w)
+    pq = _period(float(frequency_ratio), m)
+    if pq is not None:
+        p, q = pq
+        j = np.arange(q)
+        c = np.cos(2.0 * math.pi * ((j * p) % q) / q + float(carrier_phase_rad))
+        dist = _of_values(c, np.where(j < m % q, m // q + 1, m // q).astype(float), m=m)
+    else:
+        dist = _binned(m, float(frequency_ratio), float(carrier_phase_rad))
+    if not dist.energy > 1e-9 * m:
+        raise ValueError("the samples fall on the carrier's zero crossings: they carry no signal")
+    return dist
+
+
+def _binned(m: int, ratio: float, phase: float) -> SchemeDistribution:
+    """:func:`sine_distribution` of an incoherent scheme: bins of c, 2^20 samples at a time."""
+    chunks = [(a, min(a + _CHUNK, m)) for a in range(0, m, _CHUNK)]
+    # the values once (8 bytes a sample while the bins are filled, 128 MB at M = 2^24)
+    values = np.empty(m)
+    for a, b in chunks:
+        values[a:b] = _sine_values(np.arange(a, b), ratio, phase)
+    top = float(np.max(np.abs(values)))
+    # uniform bins of width top 2^-12: their edges hold 0 and every chord cell's edge
+    # top 2^-j (j < 8) exactly
+    nb = _BINS
+    edges = np.linspace(-top, top, nb + 1)
+    n = np.zeros(nb)
+    sc = np.zeros(nb)
+    sc2 = np.zeros(nb)
+    energy = c1 = 0.0
+    for a, b in chunks:
+        c = values[a:b]
+        i = np.floor((c / top + 1.0) * (0.5 * nb)).astype(np.int64)
+        np.clip(i, 0, nb - 1, out=i)
+        n += np.bincount(i, minlength=nb)
+        sc += np.bincount(i, weights=c, minlength=nb)
+        sc2 += np.bincount(i, weights=c * c, minlength=nb)
+        energy += float(np.dot(c, c))
+        c1 += float(np.abs(c).sum())
+    keep = n > 0
+    # a bin's edges bound its values (the largest, +top, is in the last bin)
+    return SchemeDistribution(m, edges[:-1][keep], edges[1:][keep], n[keep], sc[keep], sc2[keep],
+                              sc[keep] / energy, sc2[keep] / (energy * energy), 1.0 / energy, c1 / energy, energy,
+                              top, _CHORD_EDGES + 1)
 
 
 def scheme_phases(scheme: str, samples_per_estimate: int, frequency_ratio: float = math.nan,
@@ -312,7 +546,7 @@ def _timed(scheme, m, f0, fs, carrier_phase_rad) -> Timing:
     if scheme == "sine":
         ratio = f0 / fs
         try:
-            gain = noise_gain(sine_phases(m, ratio, carrier_phase_rad))
+            gain = sine_distribution(m, ratio, carrier_phase_rad).gain
         except ValueError as exc:
             raise ChainError("readout.carrier_phase", str(exc)) from None
     else:
