@@ -9,11 +9,11 @@ refused here. Worst-case run times of accepted inputs, measured on a 2-core mach
 shared with other jobs: ``solve --method exact`` on :data:`MAX_EXACT_FLOORS` floors about
 two minutes; ``simulate`` at :data:`MAX_SIM_SAMPLES` and ``error`` at
 :data:`MAX_MC_TRIALS` about half a minute each; the largest sweep (``sweep.MAX_POINTS``)
-streams for 10 to 15 minutes with its memory bounded by its chunk; the exact model of a
-clipped arc is refused beyond :data:`MAX_CLIP_ARC_TERMS` (about a minute); a sweep's real
-quantiser costs about 1 ms a quiet point (so 10^8 quiet points run for about a day) and
-about 2 s per distinct sine-demodulation scheme, of which one run takes at most
-:data:`MAX_SINE_SCHEMES` (about half an hour). docs/limits.md has the figures.
+streams for 10 to 15 minutes with its memory bounded by its chunk; a sweep's real
+quantiser costs about 1 ms a quiet point (so 10^8 quiet points run for about a day); a
+distinct sine-demodulation scheme's distribution costs milliseconds (a rational f0/f_s) to
+about 0.25 s per 2^20 samples (an incoherent one), of which one run takes at most
+:data:`MAX_SINE_SCHEMES`. docs/limits.md has the figures.
 
 This module is pure: constants and checks that raise :class:`~gyrocalc.errors.SpecError`.
 """
@@ -34,9 +34,7 @@ __all__ = [
     "MAX_SIM_SAMPLES",
     "MAX_MC_TRIALS",
     "MAX_EXACT_FLOORS",
-    "MAX_CLIP_ARC_TERMS",
     "MAX_SINE_SCHEMES",
-    "check_clip_arc",
     "check_sine_schemes",
     "check_exact_floors",
     "check_simulation",
@@ -77,8 +75,8 @@ MAX_SIM_POINTS = 1_000_000
 #: chunk would make one estimate's arrays grow with M (8 GB at M = 10^8).
 MAX_SIM_SAMPLES_PER_ESTIMATE = 2**20
 
-#: sine demodulation: the most samples per estimate the budget models (its sample
-#: phases are held in memory, 8 bytes each, for the worst-case bound)
+#: sine demodulation: the most samples per estimate the budget models (an incoherent
+#: f0/f_s holds its samples' values while their distribution is made, 8 bytes each)
 MAX_SINE_SAMPLES = 2**24
 
 #: simulate: total samples per channel, points x trials x M. The simulation runs at
@@ -99,42 +97,6 @@ MAX_MC_TRIALS = 500_000_000
 #: 2-core machine this was measured on (20 floors 63 s, 100 floors 121 s there, loaded by
 #: other jobs); 10,000 floors ran for hours. The default method takes MAX_NOISE_FLOORS.
 MAX_EXACT_FLOORS = 100
-
-
-#: terms of the exact model of a clipped channel's arc (quantiser._clipping_arc): distinct
-#: sample values x inputs x codes summed, at about 0.7 us a term on the 2-core machine
-#: this was measured on, loaded by other jobs (2,994 distinct values x 48,000 terms in
-#: 104 s; an idle machine is two to three times faster), so the limit is about 45 s of
-#: work. Sine demodulation at an incoherent f0/f_s has about M/2 distinct sample values
-#: (a noise floor low enough that the samples reach the clipping levels at M = 10^6 took
-#: some 20 minutes before this limit); the crest scheme has two.
-MAX_CLIP_ARC_TERMS = 60_000_000
-
-
-def check_clip_arc(terms: int, values: int, samples: int) -> None:
-    """Refuse the exact clipped-arc model beyond :data:`MAX_CLIP_ARC_TERMS` terms.
-
-    Parameters
-    ----------
-    terms : int
-        Terms the model would sum (distinct sample values x inputs x codes). [-]
-    values : int
-        Distinct sample values c_k of the demodulation scheme. [-]
-    samples : int
-        Samples per estimate M. [-]
-
-    Raises
-    ------
-    SpecError
-        Naming the limit, the samples per estimate and the distinct values.
-    """
-    if terms > MAX_CLIP_ARC_TERMS:
-        raise SpecError(f"the samples reach the clipping levels, and the exact model of the clipped arc sums every "
-                        f"distinct sample value: {values:,} distinct values of {samples:,} samples per estimate "
-                        f"make {terms:.3g} terms, more than the limit of {MAX_CLIP_ARC_TERMS:.3g} "
-                        f"(MAX_CLIP_ARC_TERMS, about a minute); lower the samples per estimate "
-                        "(adc.sample_rate / readout.estimate_rate) or make f0/f_s a ratio of small integers",
-                        key="adc.samples_per_estimate", value=samples)
 
 
 def check_exact_floors(floors: int) -> None:
@@ -187,8 +149,10 @@ def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
 
 
 #: distinct sine-demodulation schemes (samples per estimate, f0/f_s, carrier phase) whose
-#: real-quantiser bound one run computes: each costs about 2 s (its phases and chord
-#: nodes), so a sweep over the read-out's timing stays within about half an hour.
+#: real-quantiser bound one run computes: each costs its distribution (milliseconds for a
+#: rational f0/f_s, up to about 4 s at M = 2^24 for an incoherent one, measured on the
+#: loaded 2-core machine) and its points' searches, so a sweep over the read-out's timing
+#: stays within about an hour at worst.
 MAX_SINE_SCHEMES = 1000
 
 
@@ -207,7 +171,7 @@ def check_sine_schemes(schemes: int) -> None:
     """
     if schemes > MAX_SINE_SCHEMES:
         raise SpecError(f"the points need {schemes:,} distinct sine-demodulation schemes (samples per estimate, "
-                        f"f0/f_s, carrier phase), each about 2 s of the real quantiser's bound; at most "
-                        f"{MAX_SINE_SCHEMES:,} (MAX_SINE_SCHEMES, about half an hour): sweep fewer values of "
+                        f"f0/f_s, carrier phase), each up to seconds of the real quantiser's bound; at most "
+                        f"{MAX_SINE_SCHEMES:,} (MAX_SINE_SCHEMES): sweep fewer values of "
                         "adc.sample_rate, sensor.frequency, readout.bandwidth or readout.carrier_phase",
                         value=schemes)
