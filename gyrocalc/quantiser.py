@@ -1068,23 +1068,24 @@ def _clipping_arc(s1, s2, m, u_max, cmin, cmax, phases=None, enough=None):
     return out
 
 
-#: bounds of clipped arcs computed so far (a search asks for the same rows again, and
-#: both channels of equal noise), newest last, at most _ARC_KEPT of them
-_ARC_BOUNDS: dict = {}
+#: bounds of clipped arcs computed so far for the latest distribution (a search asks for
+#: the same rows again, and both channels of equal noise ask twice), at most _ARC_KEPT
+#: of them; another distribution replaces them (so one distribution is held, not many)
+_ARC_BOUNDS: dict = {"dist": None, "rows": {}}
 _ARC_KEPT = 256
 
 
 def _arc_bound_kept(d, u, s, cmin, cmax):
     """:func:`_arc_bound`, kept for the same distribution and arguments."""
-    key = (id(d), s, cmin, cmax, float(u[0]), float(u[-1]), u.size)
-    hit = _ARC_BOUNDS.get(key)
-    if hit is not None and hit[0] is d:
-        return hit[1]
-    r = _arc_bound(d, u, s, cmin, cmax)
-    if len(_ARC_BOUNDS) >= _ARC_KEPT:
-        del _ARC_BOUNDS[next(iter(_ARC_BOUNDS))]
-    _ARC_BOUNDS[key] = (d, r)                     # the distribution held: its id stays its own
-    return r
+    if _ARC_BOUNDS["dist"] is not d:
+        _ARC_BOUNDS["dist"], _ARC_BOUNDS["rows"] = d, {}
+    rows = _ARC_BOUNDS["rows"]
+    key = (s, cmin, cmax, float(u[0]), float(u[-1]), u.size)
+    if key not in rows:
+        if len(rows) >= _ARC_KEPT:
+            del rows[next(iter(rows))]
+        rows[key] = _arc_bound(d, u, s, cmin, cmax)
+    return rows[key]
 
 
 def _grid_parts(k, i0, n, s, cmin, cmax):
