@@ -326,11 +326,12 @@ class QuantiserErrors:
             rho = np.where((s1 > 0) & (s2 > 0), self.r[j] * self.c[j] * sp * sp / (s1 * s2), 0.0)
         return is_classical(s1, s2, rho)
 
-    def error(self, i, noise, bits, dither=0.0, *, coarse=False, adc=True):
+    def error(self, i, noise, bits, dither=0.0, *, coarse=False, adc=True, clipping=True):
         """Exact worst-case 1-sigma RMS error of the points ``i`` (inf: no such ADC). [rad]
 
         ``noise`` and ``bits`` may be 2-D (points, candidates); ``adc`` adds the ADC's
-        own noise (a dither, independent per channel, at these bits) to ``dither``.
+        own noise (a dither, independent per channel, at these bits) to ``dither``;
+        ``clipping`` False leaves out the clipped arc's raise (a lower bound, for screening).
         """
         from .quantiser import Readout, worst_case
 
@@ -345,7 +346,7 @@ class QuantiserErrors:
             dither = np.sqrt(np.asarray(dither, dtype=float) ** 2 + np.nan_to_num(own) ** 2)
         readout = Readout(sel(self.a_min), sel(self.a_max), noise, sel(self.r), sel(self.c), bits, sel(self.fs),
                           sel(self.loss), sel(self.m), dither, sel(self.ratio), sel(self.phase))
-        e = worst_case(readout, coarse=coarse)
+        e = worst_case(readout, coarse=coarse, clipping=clipping)
         return np.where(impossible, np.inf, e)
 
 

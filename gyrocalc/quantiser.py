@@ -1324,7 +1324,7 @@ def worst_case_rms(amplitude_min_v, amplitude_max_v, noise_v, correlation, chann
                               carrier_phase_rad), coarse=coarse)
 
 
-def worst_case(readout: Readout, *, coarse=False):
+def worst_case(readout: Readout, *, coarse=False, clipping=True):
     """Worst-case RMS angle error of a :class:`Readout` over [A_min, A_max] and every angle.
 
     Parameters
@@ -1334,6 +1334,9 @@ def worst_case(readout: Readout, *, coarse=False):
     coarse : bool
         Where the coefficient is not in the table, a quick search that gives a lower
         bound (within ~1 %): for screening.
+    clipping : bool
+        False leaves out the clipped arc's raise (a lower bound where the samples reach
+        the clipping levels, the same value elsewhere): for screening.
 
     Returns
     -------
@@ -1356,14 +1359,14 @@ def worst_case(readout: Readout, *, coarse=False):
     if not valid.all():
         out = np.full(x.amplitude_min_v.size, np.nan)
         if valid.any():
-            out[valid] = worst_case(x.take(valid), coarse=coarse)
+            out[valid] = worst_case(x.take(valid), coarse=coarse, clipping=clipping)
         return out.reshape(shape)
     if np.isfinite(x.frequency_ratio).any():
-        return _worst_case_schemes(x, coarse).reshape(shape)
-    return _worst_case_crest(x, coarse).reshape(shape)
+        return _worst_case_schemes(x, coarse, clipping).reshape(shape)
+    return _worst_case_crest(x, coarse, clipping).reshape(shape)
 
 
-def _worst_case_schemes(x: Readout, coarse):
+def _worst_case_schemes(x: Readout, coarse, clipping):
     """:func:`worst_case` of a flat read-out with sine schemes: one batch per scheme. [rad]"""
     fr = x.frequency_ratio
     sine = np.isfinite(fr)
@@ -1371,7 +1374,7 @@ def _worst_case_schemes(x: Readout, coarse):
     crest = ~sine
     if crest.any():
         out[crest] = worst_case(replace(x.take(crest), frequency_ratio=np.nan, carrier_phase_rad=0.0),
-                                coarse=coarse)
+                                coarse=coarse, clipping=clipping)
     keys = np.stack([x.samples_per_estimate[sine], fr[sine], x.carrier_phase_rad[sine]], axis=1)
     rows = np.flatnonzero(sine)
     _, inverse = np.unique(keys, axis=0, return_inverse=True)
@@ -1383,11 +1386,11 @@ def _worst_case_schemes(x: Readout, coarse):
         sel = rows[inverse == g]
         mm, rr, pp = keys[np.flatnonzero(inverse == g)[0]]
         out[sel] = _worst_case_phases(_sine_phases_cached(int(mm), float(rr), float(pp)), x.take(sel),
-                                      coarse=coarse)
+                                      coarse=coarse, clipping=clipping)
     return out
 
 
-def _worst_case_crest(x: Readout, coarse):
+def _worst_case_crest(x: Readout, coarse, clipping):
     """:func:`worst_case` of a flat read-out, all crest scheme. [rad]"""
     lsb = x.lsb
     m = x.samples_per_estimate
@@ -1396,7 +1399,7 @@ def _worst_case_crest(x: Readout, coarse):
     rest = ~is_classical(ps.s1, ps.s2, ps.rho)
     if np.any(rest):
         w[rest] = torus_coefficient(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], coarse=coarse)
-    return _with_clipping(w, ps, x, lsb, _CrestArcs(ps, x, lsb))
+    return _with_clipping(w, ps, x, lsb, _CrestArcs(ps, x, lsb)) if clipping else w * lsb / x.amplitude_min_v
 
 
 @dataclass(frozen=True)
@@ -1471,7 +1474,7 @@ def _sine_phases_cached(m: int, ratio: float, phase: float):
     return _PHASE_CACHE[key]
 
 
-def _worst_case_phases(cached, x: Readout, *, coarse=False):
+def _worst_case_phases(cached, x: Readout, *, coarse=False, clipping=True):
     """:func:`worst_case` for one scheme other than crest (its distribution and chord nodes). [rad]"""
     phases, (m_nodes, a_nodes, gain, _) = cached
     lsb = x.lsb
@@ -1484,6 +1487,8 @@ def _worst_case_phases(cached, x: Readout, *, coarse=False):
         mm = np.tile(m_nodes, rest.size)
         tw = torus_coefficient(rs1, rs2, rrho, mm, coarse=coarse)
         w[rest] = np.sqrt((tw.reshape(rest.size, k) ** 2) @ a_nodes)
+    if not clipping:
+        return w * lsb / x.amplitude_min_v
     return _with_clipping(w, ps, x, lsb, _PhaseArcs(ps, x, lsb, phases, w))
 
 

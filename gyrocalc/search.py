@@ -3,10 +3,11 @@
 Every search here asks an error model for numbers through a small face and knows
 nothing of a stage's internals:
 
-- ``model.error(i, noise, bits, dither=0.0, *, coarse=False, adc=True)``: the exact
-  worst-case 1-sigma RMS angle error [rad] of the points ``i`` at analog noise ``noise``
-  [V], resolution ``bits`` and added dither [V rms per sample] (``coarse``: a quick lower
-  bound for screening; ``adc``: the converter's own noise added to the dither);
+- ``model.error(i, noise, bits, dither=0.0, *, coarse=False, adc=True, clipping=True)``:
+  the exact worst-case 1-sigma RMS angle error [rad] of the points ``i`` at analog noise
+  ``noise`` [V], resolution ``bits`` and added dither [V rms per sample] (``coarse``: a
+  quick lower bound for screening; ``adc``: the converter's own noise added to the
+  dither; ``clipping`` False: without the clipped arc's raise, a lower bound);
 - ``model.independent_noise(bits, i)``: the noise of an estimate that is independent
   between the channels (quantisation and the converter's own) [V];
 - ``model.classical_error(i, noise, q)`` and ``model.classical_noise(i, target, q)``:
@@ -316,16 +317,17 @@ class _DitherBest:
 def _dither_at(problem: Problem, ia, nb, at, best: _DitherBest) -> None:
     """Try the resolutions ``nb`` at the points ``ia`` with the best dither; record the hits at ``at``.
 
-    A grid of dither levels with the quick search (a lower bound: where even it misses
-    at every dither, no dither helps at these bits), golden-section refinement of
-    log(dither) between the neighbours of the best, then one full evaluation.
+    A grid of dither levels with the quick search and without the clipped arc's raise (a
+    lower bound: where even it misses at every dither, no dither helps at these bits),
+    golden-section refinement of log(dither) between the neighbours of the best (the
+    same), then one full evaluation of the two candidates.
     """
     model, noise = problem.model, problem.noise_v
     err = model.error
     step = model.lsb(nb, ia)
     dgrid = step[:, None] * DITHER_GRID_LSB
     e = err(ia, np.broadcast_to(noise[ia][:, None], dgrid.shape), np.broadcast_to(nb[:, None], dgrid.shape), dgrid,
-            coarse=True)
+            coarse=True, clipping=False)
     k = np.argmin(e, axis=1)
     live = problem.meets(e[np.arange(ia.size), k], ia)
     if not live.any():
@@ -339,7 +341,7 @@ def _dither_at(problem: Problem, ia, nb, at, best: _DitherBest) -> None:
     for _ in range(10):
         x1 = hi_d - gr * (hi_d - lo_d)
         x2 = lo_d + gr * (hi_d - lo_d)
-        e12 = err(ia, n2, b2, np.exp(np.stack([x1, x2], axis=1)), coarse=True)
+        e12 = err(ia, n2, b2, np.exp(np.stack([x1, x2], axis=1)), coarse=True, clipping=False)
         left = e12[:, 0] <= e12[:, 1]
         hi_d = np.where(left, x2, hi_d)
         lo_d = np.where(left, lo_d, x1)
