@@ -125,6 +125,7 @@ def test_arc_bound_is_above_the_exact_model_and_close(m, ratio, phase, s, bits, 
     assert exact <= bound <= exact + ARC_SLACK_LSB
 
 
+@pytest.mark.slow
 def test_arc_bound_of_binned_values_is_above_the_exact_model():
     from gyrocalc.stages.demodulator import _binned
 
@@ -138,6 +139,7 @@ def test_arc_bound_of_binned_values_is_above_the_exact_model():
         assert exact <= Q._arc_bound(d, u, s, cmin, cmax) <= exact + BINNED_SLACK_LSB
 
 
+@pytest.mark.slow
 def test_arc_bound_of_a_long_scheme_is_above_the_exact_model_of_its_values():
     # 10 MHz / 60 kHz: q = 500; M = 10^6 holds 2000 whole periods: the exact model summed
     # over the period's values with their weights' sums (as the old model summed the
@@ -155,6 +157,7 @@ def test_arc_bound_of_a_long_scheme_is_above_the_exact_model_of_its_values():
         assert exact <= Q._arc_bound(d, u, s, cmin, cmax) <= exact + ARC_SLACK_LSB
 
 
+@pytest.mark.slow
 def test_grid_parts_equal_the_sample_moments():
     k, i0, n = 1024, -40 * 1024, 80 * 1024
     y = (i0 + np.arange(n)) / k

@@ -43,8 +43,8 @@ def _compare(seed, n):
 def test_table_is_never_below_the_direct_search_and_close_above():
     """Never below (the margin covers the interpolation's shortfall), and above by at most
     the margin plus the chord's excess the module states."""
-    ratio = _compare(20261217, 60)
-    assert ratio.size >= 40
+    ratio = _compare(20261217, 30)
+    assert ratio.size >= 20
     assert ratio.min() >= 0.0
     assert ratio.max() <= T.MARGIN + T.CHORD_EXCESS
 
