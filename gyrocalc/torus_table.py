@@ -77,25 +77,26 @@ _TABLE = None
 
 
 def save(path, w) -> None:
-    """Write the table: w (S, RHO, X), floored at :data:`W_FLOOR`, as float32 rounded up (.npy)."""
+    """Write the table: w (S, RHO, X), floored at :data:`W_FLOOR`, as float32 rounded up
+    (.npy), stored x-major (X, S, RHO) so that the (s, rho) slice at one x is contiguous."""
     w = np.maximum(np.asarray(w, dtype=float), W_FLOOR)
     if w.shape != (S_NODES.size, RHO_NODES.size, X_NODES.size):
         raise ValueError(f"table of shape {w.shape}, expected {(S_NODES.size, RHO_NODES.size, X_NODES.size)}")
     w32 = w.astype(np.float32)
     low = w32.astype(float) < w
     w32[low] = np.nextafter(w32[low], np.float32(np.inf))
-    np.save(path, w32)
+    np.save(path, np.ascontiguousarray(w32.transpose(2, 0, 1)))
 
 
 def load():
-    """The table's w (S, RHO, X) as float32, mapped from the package's file (read once). [LSB]"""
+    """The table's w as float32, (S, RHO, X), mapped from the package's file (read once). [LSB]"""
     global _TABLE
     if _TABLE is None:
         w = np.load(TABLE_PATH, mmap_mode="r")
         w = np.asarray(w).view(np.ndarray)          # the mapped buffer, without memmap's indexing overhead
-        if w.shape != (S_NODES.size, RHO_NODES.size, X_NODES.size):
+        if w.shape != (X_NODES.size, S_NODES.size, RHO_NODES.size):
             raise RuntimeError(f"{TABLE_PATH} has shape {w.shape}: regenerate it with tools/make_coefficient_table.py")
-        _TABLE = w
+        _TABLE = w.transpose(1, 2, 0)
     return _TABLE
 
 
@@ -165,13 +166,22 @@ def coefficient(s, rho, m):
     return out
 
 
+_LOG_T: dict = {}
+#: slices kept (58 kB each): a run asks for a few M, a sweep over M for one per point
+_LOG_T_KEPT = 64
+
+
 def _log_t(x):
     """log w^2 over the (s, rho) nodes at x = 1/M: the chord of w^2 between the x nodes. (S, RHO)"""
-    w = load()
-    j = int(np.clip(np.searchsorted(X_NODES, x, side="right") - 1, 0, X_NODES.size - 2))
-    t = (x - X_NODES[j]) / (X_NODES[j + 1] - X_NODES[j])
-    lo, hi = w[:, :, j].astype(float), w[:, :, j + 1].astype(float)
-    return np.log((1.0 - t) * lo * lo + t * hi * hi)
+    if x not in _LOG_T:
+        w = load()
+        j = int(np.clip(np.searchsorted(X_NODES, x, side="right") - 1, 0, X_NODES.size - 2))
+        t = (x - X_NODES[j]) / (X_NODES[j + 1] - X_NODES[j])
+        lo, hi = w[:, :, j].astype(float), w[:, :, j + 1].astype(float)
+        if len(_LOG_T) >= _LOG_T_KEPT:
+            _LOG_T.pop(next(iter(_LOG_T)))
+        _LOG_T[x] = np.log((1.0 - t) * lo * lo + t * hi * hi)
+    return _LOG_T[x]
 
 
 def _interpolate(s, r, m):
