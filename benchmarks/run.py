@@ -26,7 +26,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import textwrap
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -59,6 +58,7 @@ class Row:
     note: str = ""
     gyro_times: list = field(default_factory=list)
     peer_times: list = field(default_factory=list)
+    status: str = ""              # "refused": gyrocalc declined the input (target not met)
 
     @property
     def ratio(self):
@@ -68,6 +68,8 @@ class Row:
 
     @property
     def met(self):
+        if self.status:
+            return False
         if self.ratio is None or self.target_ratio is None:
             return None
         return self.ratio <= self.target_ratio
@@ -258,6 +260,17 @@ def bench_mc(quick, repeat):
 #: would otherwise recompile every module at each start, which no installed user sees
 _ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
+#: the issue's quiet terminal query: one design point where the real quantiser decides
+QUIET_SPEC = """\
+# benchmark: the issue's quiet terminal query
+target: {{angle_error: 0.01 deg}}
+amplitude: {{min: 200 mV, max: 2 V}}
+noise_floor: {floor}
+correlation: 0.2
+adc: {{full_scale: 2.5 V}}
+"""
+FIVE_FLOORS = "[-100 dB, -105 dB, -110 dB, -115 dB, -120 dB]"
+
 
 def _run(cmd, **kw):
     kw.setdefault("env", _ENV)
@@ -266,104 +279,162 @@ def _run(cmd, **kw):
     return time.perf_counter() - t, p
 
 
+def _last_line(p):
+    return (p.stderr.strip().splitlines() or ["(no message)"])[-1][:300]
+
+
 def bench_solve(quick, repeat):
+    """The quiet terminal query, one floor and five, as whole processes against the
+    import floor (python + numpy + yaml + click + rich), interleaved run by run."""
     reps = 5 if quick else max(repeat, 15)
     floor_cmd = [sys.executable, "-c", "import numpy, yaml, click, rich"]
-    # five quiet floors, where the real quantiser decides the bits
-    args = ["solve", str(CONFIG.relative_to(ROOT)), "--format", "json",
-            "--set", "noise_floor={from: -100 dB, to: -120 dB, step: 5 dB}"]
-    variants = [("python -m gyrocalc", [sys.executable, "-m", "gyrocalc", *args])]
-    on_path = shutil.which("gyrocalc")
-    if on_path:
-        variants.append(("gyrocalc on PATH", [on_path, *args]))
-    beside = Path(sys.executable).with_name("gyrocalc")
-    if beside.exists() and (not on_path or Path(on_path).resolve() != beside.resolve()):
-        variants.append(("gyrocalc beside python", [str(beside), *args]))
-
     rows = []
-    for label, cmd in variants:
-        dt, p = _run(cmd)
-        if p.returncode != 0:
-            raise Disagreement(None, f"{' '.join(cmd)} exited {p.returncode}: {p.stderr[-500:]}")
-        n_cases = len(json.loads(p.stdout)["cases"]) if p.stdout.lstrip().startswith("{") else "?"
-        gt, pt = [], []
-        _run(floor_cmd)
-        for _ in range(reps):
-            gt.append(_run(cmd)[0])
-            pt.append(_run(floor_cmd)[0])
-        note = ""
-        if on_path and cmd[0] == on_path and "shims" in on_path:
-            note = "PATH entry is a pyenv shim (adds its own start-up)"
-        rows.append(Row(f"4 solve ({label}) vs import floor", statistics.median(gt),
-                        statistics.median(pt), "<= 1.5x floor", 1.5,
-                        f"{reps} runs, {n_cases} cases", "exit 0, JSON parsed", note,
-                        gyro_times=gt, peer_times=pt))
+    with tempfile.TemporaryDirectory(prefix="gyrobench-") as tmp:
+        for tag, floor, n_expected, target in (("one quiet floor", "-100 dB", 1, 1.5),
+                                               ("five quiet floors", FIVE_FLOORS, 5, 1.6)):
+            spec = Path(tmp) / f"quiet-{n_expected}.yaml"
+            spec.write_text(QUIET_SPEC.format(floor=floor))
+            args = ["solve", str(spec), "--format", "json"]
+            variants = [("python -m gyrocalc", [sys.executable, "-m", "gyrocalc", *args])]
+            on_path = shutil.which("gyrocalc")
+            if on_path:
+                variants.append(("gyrocalc on PATH", [on_path, *args]))
+            beside = Path(sys.executable).with_name("gyrocalc")
+            if beside.exists() and (not on_path or Path(on_path).resolve() != beside.resolve()):
+                variants.append(("gyrocalc beside python", [str(beside), *args]))
+            for label, cmd in variants:
+                name = f"4 solve, {tag} ({label}) vs import floor"
+                dt, p = _run(cmd)
+                if p.returncode != 0:
+                    raise Disagreement(None, f"{name}: exited {p.returncode}: {_last_line(p)}")
+                cases = json.loads(p.stdout)["cases"]
+                ok = len(cases) == n_expected and all(c["adc_bits"] is not None for c in cases)
+                gt, pt = [], []
+                _run(floor_cmd)
+                for _ in range(reps):
+                    gt.append(_run(cmd)[0])
+                    pt.append(_run(floor_cmd)[0])
+                note = ""
+                if on_path and cmd[0] == on_path and "shims" in on_path:
+                    note = "PATH entry is a pyenv shim (adds its own start-up)"
+                row = Row(name, statistics.median(gt), statistics.median(pt),
+                          f"<= {target:g}x floor", target, f"{reps} runs, {len(cases)} cases",
+                          f"exit 0, JSON parsed, {len(cases)} cases with bits", note,
+                          gyro_times=gt, peer_times=pt)
+                if not ok:
+                    raise Disagreement(row, f"{name}: expected {n_expected} cases with bits, "
+                                            f"got {[c['adc_bits'] for c in cases]}")
+                rows.append(row)
     return rows
 
 
 # ---------------------------------------------------------------------------
-# 5. a sweep over quiet floors and amplitudes (the real quantiser decides there)
+# 5. a million-point quiet sweep to CSV vs numpy.savetxt of as many cells
 # ---------------------------------------------------------------------------
-SWEEP_FILE = """\
-# benchmark sweep: the baseline spec over quiet noise floors x the smallest amplitude
-target: {{angle_error: 0.01 deg, level: 1 sigma, angle: electrical}}
-amplitude: {{min: 200 mV, max: 2 V}}
-noise_floor: -100 dB
-noise_reference: full_scale
-correlation: 0.2
-adc: {{full_scale: 2.5 V}}
-front_end: {{gain: 1, bandwidth: 100 Hz}}
+SWEEP_FILE = QUIET_SPEC.format(floor="-100 dB").replace("{", "{{").replace("}", "}}") + """\
 sweep:
   mode: grid
-  noise_floor: {{from: -100 dB, to: -120 dB, num: {num}}}
-  amplitude.min: {{from: 50 mV, to: 500 mV, num: {num}, scale: log}}
+  correlation: {{from: -0.9, to: 0.9, num: {num}}}
+  noise_floor: {{from: -90 dB, to: -120 dB, num: {num}}}
 """
+
+#: numpy writing an array of the sweep's shape, as a whole process like the sweep
+SAVETXT = ("import sys, numpy as np; "
+           "a = np.random.default_rng(0).random((int(sys.argv[1]), int(sys.argv[2]))); "
+           "np.savetxt(sys.argv[3], a, delimiter=',')")
+
+#: the CSV columns compared with solve on the sampled rows (bits and dither columns)
+SWEEP_CHECKED = ("adc_bits", "achieved_sigma_rad", "adc_bits_with_dither",
+                 "achieved_with_dither_rad", "dither_v")
+
+
+def _csv_rows(path, picks, filled="adc_bits_with_dither"):
+    """(header, number of data rows, {index: row}, rows with column ``filled`` non-empty)
+    of a CSV, streamed (1e6 rows)."""
+    picks = set(picks)
+    got, n_filled = {}, 0
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().rstrip("\n").split(",")
+        col = header.index(filled)
+        n = 0
+        for n, line in enumerate(fh, 1):
+            cells = line.rstrip("\n").split(",")
+            n_filled += cells[col] != ""
+            if n - 1 in picks:
+                got[n - 1] = dict(zip(header, cells))
+    return header, n, got, n_filled
+
+
+def _same(csv_text, value, rtol=1e-11):
+    """A CSV cell against solve's value: both empty, or equal to ``rtol``."""
+    if value is None:
+        return csv_text == ""
+    if csv_text == "":
+        return False
+    x = float(csv_text)
+    return abs(x - float(value)) <= rtol * max(abs(float(value)), 1e-300)
 
 
 def bench_sweep(quick, repeat):
-    """The issue's budget: 1e4 points in under 10 s. The answers: rows against `solve`."""
-    num = 20 if quick else 100
-    budget = 10.0                              # the issue: 1e4 points in under 10 s
+    """The issue's million-point quiet sweep (correlation x noise floor) to CSV, against
+    numpy.savetxt of an array of as many rows and columns; 12 rows against solve."""
+    from gyrocalc.budget import solve
+    from gyrocalc.spec import load_spec
+
+    num = 30 if quick else 1000
     reps = 1 if quick else max(1, min(repeat, 3))
-    size = f"{num * num} points ({num} floors x {num} amplitudes)"
-    name = "5 quiet sweep to CSV vs time budget"
+    n = num * num
+    name = "5 quiet sweep to CSV vs numpy.savetxt"
     with tempfile.TemporaryDirectory(prefix="gyrobench-") as tmp:
         tmp = Path(tmp)
-        spec = tmp / "sweep.yaml"
+        spec, small = tmp / "sweep.yaml", tmp / "sweep-warm.yaml"
         spec.write_text(SWEEP_FILE.format(num=num))
-        g_csv = tmp / "gyro.csv"
+        small.write_text(SWEEP_FILE.format(num=3))
+        g_csv, p_csv = tmp / "gyro.csv", tmp / "numpy.csv"
         gcmd = [sys.executable, "-m", "gyrocalc", "sweep", str(spec), "-o", str(g_csv)]
-        gt = []
+        # untimed warm-up on 9 points (bytecode, page cache); it gives the column count
+        dt, p = _run([sys.executable, "-m", "gyrocalc", "sweep", str(small), "-o", str(g_csv)])
+        if p.returncode != 0:
+            raise Disagreement(None, f"gyrocalc sweep exited {p.returncode}: {_last_line(p)}")
+        ncol = len(g_csv.read_text().splitlines()[0].split(","))
+        pcmd = [sys.executable, "-c", SAVETXT, str(n), str(ncol), str(p_csv)]
+        _run(pcmd)
+        gt, pt = [], []
         for _ in range(reps):
             dt, p = _run(gcmd)
             if p.returncode != 0:
-                msg = (p.stderr.strip().splitlines() or ["(no message)"])[-1][:200]
-                raise Disagreement(None, f"gyrocalc sweep exited {p.returncode}: {msg}")
+                raise Disagreement(None, f"gyrocalc sweep exited {p.returncode}: {_last_line(p)}")
             gt.append(dt)
-        # spot checks: 12 rows against solve on the same point (table: conservative, 3e-4)
-        from gyrocalc.budget import solve
-        from gyrocalc.quantiser import TABLE_RTOL
-        from gyrocalc.spec import load_spec
-
-        rows = np.genfromtxt(g_csv, delimiter=",", names=True, dtype=float)
-        worst, bits_equal = 0.0, 0
-        for i in np.linspace(0, rows.size - 1, 12).astype(int):
-            row = rows[i]
-            sp = load_spec(spec, overrides=[f"noise_floor={float(row['noise_floor_db'])!r} dB",
-                                            f"amplitude.min={float(row['amplitude_min_v'])!r}"], extra_blocks=("sweep",))
+            dt, pp = _run(pcmd)
+            if pp.returncode != 0:
+                raise Disagreement(None, f"numpy.savetxt exited {pp.returncode}: {_last_line(pp)}")
+            pt.append(dt)
+        picks = np.linspace(0, n - 1, 12).astype(int).tolist()
+        header, nrows, got, n_dither = _csv_rows(g_csv, picks)
+        agree, dithered = 0, 0
+        # solve on the grid's own values: the CSV's 12 digits of a floor in dB move the
+        # noise by up to ~1e-11 relative, and the achieved error with it
+        corr, floors = np.linspace(-0.9, 0.9, num), np.linspace(-90.0, -120.0, num)
+        for i in picks:
+            row = got.get(i, {})
+            r, f = float(corr[i // num]), float(floors[i % num])
+            same_point = (_same(row.get("correlation", ""), r, 1e-10)
+                          and _same(row.get("noise_floor_db", ""), f, 1e-10))
+            sp = load_spec(spec, overrides=[f"correlation={r!r}", f"noise_floor={f!r} dB"],
+                           extra_blocks=("sweep",))
             case = solve(sp).cases[0]
-            if case.adc_bits is None:
-                ok = np.isnan(row["adc_bits"])
-            else:
-                ok = row["adc_bits"] == case.adc_bits
-                worst = max(worst, row["achieved_sigma_rad"] / case.achieved_sigma_rad - 1)
-            bits_equal += bool(ok)
-        agreement = f"{bits_equal}/12 rows' bits = solve's; achieved +{worst:.1e} (allowance {TABLE_RTOL:.0e})"
-        good = bits_equal == 12 and -1e-12 <= worst <= TABLE_RTOL + 1e-4
-    row = Row(name, statistics.median(gt), budget, f"<= {budget:g} s", 1.0, size, agreement,
-              "peer column: the time budget", gyro_times=gt, peer_times=[budget])
+            agree += same_point and all(_same(row.get(k, "?"), getattr(case, k))
+                                        for k in SWEEP_CHECKED)
+            dithered += case.adc_bits_with_dither is not None
+        agreement = (f"{nrows} rows x {len(header)} columns; {agree}/12 sampled rows = solve "
+                     f"(bits, achieved, dither bits/achieved/V; rel 1e-11), "
+                     f"{dithered} with dither advice; {n_dither} of all rows have it")
+        good = nrows == n and len(header) == ncol and agree == 12
+    row = Row(name, statistics.median(gt), statistics.median(pt), "<= 1x savetxt", 1.0,
+              f"{n} points ({num} correlations x {num} floors), {ncol} columns", agreement,
+              gyro_times=gt, peer_times=pt)
     if not good:
-        raise Disagreement(row, f"sweep rows differ from solve: {agreement}")
+        raise Disagreement(row, f"sweep CSV: {agreement}")
     return row
 
 
@@ -384,6 +455,127 @@ def bench_worst_case(quick, repeat):
     return Row("6 exact worst case, one design point vs time budget", statistics.median(gt), 5e-3, "<= 5 ms",
                1.0, "baseline, -110 dBFS, 17 bits", "", "peer column: the time budget",
                gyro_times=gt, peer_times=[5e-3])
+
+
+# ---------------------------------------------------------------------------
+# 7. a single-floor solve of a long demodulation window vs the 2 s budget
+# ---------------------------------------------------------------------------
+READOUT_SPEC = """\
+# benchmark: a {scheme} read-out, one noise floor where the samples reach the clipping levels
+target: {{angle_error: 0.01 deg}}
+amplitude: {{min: 200 mV, max: 2 V}}
+noise_floor: -130 dB
+noise_reference: full_scale
+correlation: 0.2
+sensor: {{frequency: 6 kHz}}
+adc: {{full_scale: 2.5 V, sample_rate: {fs!r} Hz}}
+readout: {{estimate_rate: {fe!r} Hz, demodulation: {scheme}}}
+"""
+
+#: (label, scheme, sample rate [Hz], samples per estimate M); quick mode uses M = 1e4
+READOUTS = (("sine, 10 MSPS, 10 estimates/s, M = 1e6", "sine", 10e6, 10 ** 6),
+            ("sine, 10 MSPS, M = 2^24", "sine", 10e6, 2 ** 24),
+            ("crest, 12 kSPS, M = 2^24", "crest", 12e3, 2 ** 24))
+
+
+def bench_readout(quick, repeat):
+    """Any single-floor solve in under 2 s, whatever M and the scheme: whole processes.
+    A run over five times the budget is not repeated; a refusal is reported, not hidden."""
+    budget = 2.0
+    reps = 1 if quick else max(1, min(repeat, 3))
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="gyrobench-") as tmp:
+        for k, (label, scheme, fs, m) in enumerate(READOUTS):
+            if quick:                  # seconds: the same schemes at M = 1e4 and 2^14
+                fs, m = (1e5 if scheme == "sine" else 12e3), (10 ** 4 if k == 0 else 2 ** 14)
+                label = f"{scheme}, {fs:g} SPS, M = {m}"
+            spec = Path(tmp) / f"readout-{k}.yaml"
+            spec.write_text(READOUT_SPEC.format(scheme=scheme, fs=fs, fe=fs / m))
+            cmd = [sys.executable, "-m", "gyrocalc", "solve", str(spec), "--format", "json"]
+            name = f"7 solve, {label} vs time budget"
+            gt, status = [], ""
+            for _ in range(reps):
+                dt, p = _run(cmd)
+                gt.append(dt)
+                if p.returncode != 0:
+                    status = f"refused (exit {p.returncode}): {_last_line(p)}"
+                    break
+                if dt > 5 * budget:
+                    break
+            row = Row(name, statistics.median(gt), budget, f"<= {budget:g} s", 1.0,
+                      f"{len(gt)} run(s), M = {m}", "", "peer column: the time budget",
+                      gyro_times=gt, peer_times=[budget], status="refused" if status else "")
+            if status:
+                row.agreement = status
+                rows.append(row)
+                continue
+            out = json.loads(p.stdout)
+            req, case = out["requirements"], out["cases"][0]
+            ok = (req["samples_per_estimate"] == m and req["demodulation"] == scheme
+                  and case["adc_bits"] is not None
+                  and case["achieved_sigma_rad"] <= req["target_sigma_rad"])
+            row.agreement = (f"M = {req['samples_per_estimate']}, {req['demodulation']}, "
+                             f"{case['adc_bits']} bits, achieved <= target")
+            if not ok:
+                raise Disagreement(row, f"{name}: {row.agreement} (expected M = {m}, {scheme})")
+            rows.append(row)
+    return rows
+
+
+# ---------------------------------------------------------------------------
+# 8. exact moments of 1e5 design points vs the 1 s budget (in process)
+# ---------------------------------------------------------------------------
+def bench_moments(quick, repeat):
+    """``angle_error(..., method="exact")`` on 1e5 design points (row 2's distribution);
+    three of them against dblquad."""
+    from gyrocalc.errormodel import angle_error
+
+    budget = 1.0
+    n = 10_000 if quick else 100_000
+    reps = 1 if quick else max(1, min(repeat, 5))
+    pts = design_points(n, 4)
+    out = {}
+
+    def gyro():
+        out["g"] = angle_error(*pts, method="exact")
+
+    gyro()
+    gt = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        gyro()
+        gt.append(time.perf_counter() - t)
+    g = out["g"]
+    idx = np.linspace(0, n - 1, 3).astype(int)
+    ref = np.array([dblquad_moments(*(float(a[i]) for a in pts))[:2] for i in idx])
+    rel_std = float(np.max(np.abs(g.std_rad[idx] / ref[:, 1] - 1.0)))
+    rel_mean = float(np.max(np.abs(g.mean_rad[idx] - ref[:, 0]) / ref[:, 1]))
+    finite = bool(np.all(np.isfinite(g.std_rad)) and np.all(np.isfinite(g.mean_rad)))
+    row = Row("8 exact moments vs time budget", statistics.median(gt), budget, f"<= {budget:g} s",
+              1.0, f"{n} points, s/A 1e-3..0.3",
+              f"all finite; 3 points vs dblquad: std max rel {rel_std:.1e}, mean max "
+              f"{rel_mean:.1e} std (tol 1e-7)", "peer column: the time budget",
+              gyro_times=gt, peer_times=[budget])
+    if not (finite and rel_std <= 1e-7 and rel_mean <= 1e-7):
+        raise Disagreement(row, f"exact moments: finite {finite}, std {rel_std:.3g} rel, "
+                                f"mean {rel_mean:.3g} std against dblquad")
+    return row
+
+
+# ---------------------------------------------------------------------------
+# 9. the default test tier vs 180 s (only with --suite: it runs the whole suite)
+# ---------------------------------------------------------------------------
+def bench_suite(quick, repeat):
+    """``python -m pytest`` (the default tier, as .ci/run and the README call it), once."""
+    budget = 180.0
+    dt, p = _run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"])
+    tail = (p.stdout.strip().splitlines() or ["(no output)"])[-1][:200]
+    row = Row("9 default test tier vs time budget", dt, budget, f"<= {budget:g} s", 1.0,
+              "python -m pytest, 1 run", f"exit {p.returncode}: {tail}",
+              "peer column: the time budget", gyro_times=[dt], peer_times=[budget])
+    if p.returncode != 0:
+        raise Disagreement(row, f"the default test tier failed: {tail}")
+    return row
 
 
 # ---------------------------------------------------------------------------
@@ -429,7 +621,7 @@ def table(rows):
     body = []
     for r in rows:
         # a measurement, not a test: say how far from the target it came
-        met = ("-" if r.met is None else "within target" if r.met else
+        met = (r.status if r.status else "-" if r.met is None else "within target" if r.met else
                f"{r.ratio / r.target_ratio:.2g}x the target")
         body.append((r.name, r.size, _fmt_t(r.gyro_s), _fmt_t(r.peer_s), _fmt_ratio(r.ratio),
                      r.target, met, "; ".join(x for x in (r.agreement, r.note) if x)))
@@ -439,7 +631,10 @@ def table(rows):
 
 
 BENCHES = {"linear": bench_linear, "exact": bench_exact, "mc": bench_mc, "solve": bench_solve,
-           "sweep": bench_sweep, "worst": bench_worst_case}
+           "sweep": bench_sweep, "worst": bench_worst_case, "readout": bench_readout,
+           "moments": bench_moments}
+#: run only with --suite (or --only suite): it runs the whole default test tier
+EXTRA = {"suite": bench_suite}
 
 
 def main(argv=None):
@@ -447,7 +642,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="small sizes (seconds); used by the tests")
     ap.add_argument("--repeat", type=int, default=None,
                     help="repetitions of the fast side (default 7, quick 3); slow peers run fewer")
-    ap.add_argument("--only", action="append", choices=sorted(BENCHES),
+    ap.add_argument("--suite", action="store_true",
+                    help="add row 9: time the default test tier (python -m pytest; minutes)")
+    ap.add_argument("--only", action="append", choices=sorted({**BENCHES, **EXTRA}),
                     help="run only this benchmark (repeatable)")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     a = ap.parse_args(argv)
@@ -462,9 +659,10 @@ def main(argv=None):
           f"of {repeat} runs unless noted (slow peers fewer; see README)\n", flush=True)
 
     rows, failures = [], []
-    for name in (a.only or list(BENCHES)):
+    names = a.only or [*BENCHES, *(["suite"] if a.suite else [])]
+    for name in names:
         try:
-            got = BENCHES[name](a.quick, repeat)
+            got = {**BENCHES, **EXTRA}[name](a.quick, repeat)
         except Disagreement as exc:
             row, msg = exc.args
             failures.append(f"{name}: {msg}")
