@@ -286,7 +286,7 @@ def _last_line(p):
 def bench_solve(quick, repeat):
     """The quiet terminal query, one floor and five, as whole processes against the
     import floor (python + numpy + yaml + click + rich), interleaved run by run."""
-    reps = 5 if quick else max(repeat, 15)
+    reps = 3 if quick else max(repeat, 15)
     floor_cmd = [sys.executable, "-c", "import numpy, yaml, click, rich"]
     rows = []
     with tempfile.TemporaryDirectory(prefix="gyrobench-") as tmp:
@@ -296,11 +296,11 @@ def bench_solve(quick, repeat):
             spec.write_text(QUIET_SPEC.format(floor=floor))
             args = ["solve", str(spec), "--format", "json"]
             variants = [("python -m gyrocalc", [sys.executable, "-m", "gyrocalc", *args])]
-            on_path = shutil.which("gyrocalc")
+            on_path = None if quick else shutil.which("gyrocalc")   # quick: python -m only
             if on_path:
                 variants.append(("gyrocalc on PATH", [on_path, *args]))
             beside = Path(sys.executable).with_name("gyrocalc")
-            if beside.exists() and (not on_path or Path(on_path).resolve() != beside.resolve()):
+            if not quick and beside.exists() and (not on_path or Path(on_path).resolve() != beside.resolve()):
                 variants.append(("gyrocalc beside python", [str(beside), *args]))
             for label, cmd in variants:
                 name = f"4 solve, {tag} ({label}) vs import floor"
