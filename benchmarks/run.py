@@ -1,8 +1,9 @@
 #!/usr/bin/env python
 """Side-by-side benchmarks: gyrocalc against the tools an engineer would otherwise use.
 
-    python benchmarks/run.py            # full run (a few minutes)
+    python benchmarks/run.py            # full run (about ten minutes on 2 cores)
     python benchmarks/run.py --quick    # small sizes, seconds (run by the tests)
+    python benchmarks/run.py --suite    # adds the default test tier's row (minutes more)
     python benchmarks/run.py --repeat 9 --json results.json
 
 Each pair runs in the same process run, on the same inputs, interleaved repetition by
@@ -10,7 +11,7 @@ repetition; the table shows median wall-clock times and ratio = gyrocalc / peer 
 better for gyrocalc).  The "target" column is the issue's goal for that ratio.
 
 The script exits 0 whether or not a target is met (it is a measurement), 1 when the two
-sides' answers disagree beyond the stated tolerance, 2 on bad usage.  Needs the ``bench``
+sides' answers disagree beyond the stated tolerance (or the suite fails), 2 on bad usage.  Needs the ``bench``
 extra (``pip install ".[bench]"``) for ``uncertainties``.
 """
 
@@ -26,6 +27,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -398,7 +400,7 @@ def bench_sweep(quick, repeat):
             raise Disagreement(None, f"gyrocalc sweep exited {p.returncode}: {_last_line(p)}")
         ncol = len(g_csv.read_text().splitlines()[0].split(","))
         pcmd = [sys.executable, "-c", SAVETXT, str(n), str(ncol), str(p_csv)]
-        _run(pcmd)
+        _run([*pcmd[:3], "9", str(ncol), str(p_csv)])       # its warm-up: 9 rows too
         gt, pt = [], []
         for _ in range(reps):
             dt, p = _run(gcmd)
@@ -498,7 +500,8 @@ def bench_readout(quick, repeat):
                 dt, p = _run(cmd)
                 gt.append(dt)
                 if p.returncode != 0:
-                    status = f"refused (exit {p.returncode}): {_last_line(p)}"
+                    msg = _last_line(p).removeprefix("error: ")
+                    status = f"refused (exit {p.returncode}): " + textwrap.shorten(msg, 120)
                     break
                 if dt > 5 * budget:
                     break
