@@ -120,3 +120,31 @@ def test_search_and_worst_case_take_the_table():
     n = 0.3 * lsb                      # per-sample noise 0.3 LSB, M = 1
     got = float(Q.worst_case_rms(a_min, a_min, n, 0.2, 1.0, bits, fs))
     assert got == pytest.approx(float(T.coefficient(0.3, 0.2, 1.0)[0]) * lsb / a_min, rel=1e-12)
+
+
+def test_solve_sweep_and_check_agree_on_the_same_points(tmp_path):
+    """One rule: the bits and the achieved worst case of solve, a sweep's row and check
+    of the design solve chose are the same numbers (to round-off) at quiet floors where
+    the real quantiser decides."""
+    import yaml
+
+    from gyrocalc import solve
+    from gyrocalc.checks import check_design, design_from_mapping
+    from gyrocalc.sweep import load_sweep
+
+    base = {"target": {"angle_error": "0.01 deg"}, "amplitude": {"min": "200 mV", "max": "2 V"},
+            "noise_floor": "-100 dB", "correlation": 0.2, "adc": {"full_scale": "2.5 V"}}
+    floors = [-105.0, -110.0, -118.0]
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({**base, "sweep": {"noise_floor": [f"{f} dB" for f in floors]}}))
+    rows = load_sweep(path).evaluate()
+    for k, floor in enumerate(floors):
+        case = solve({**base, "noise_floor": f"{floor} dB"}).cases[0]
+        assert case.feasible and case.adc_bits > case.adc_bits_classical      # the real quantiser decided
+        assert rows["adc_bits"][k] == case.adc_bits
+        assert rows["achieved_sigma_rad"][k] == pytest.approx(case.achieved_sigma_rad, rel=1e-12)
+        design = {**base, "design": {"adc_bits": case.adc_bits, "noise_floor": f"{floor} dB",
+                                     "full_scale": "2.5 V"}}
+        report = check_design(*design_from_mapping(design))
+        angle = next(c for c in report.checks if c.name == "angle_error")
+        assert angle.value == pytest.approx(case.achieved_angle_error_rad, rel=1e-12)
