@@ -1,7 +1,6 @@
 """`gyrocalc error`, `gyrocalc simulate` and `solve --method exact` through the CLI."""
 
 import json
-import math
 from pathlib import Path
 
 import pytest

@@ -12,7 +12,6 @@ breakpoints per side nj.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from scipy.special import ndtr
 
 from gyrocalc import _projected as P

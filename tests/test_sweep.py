@@ -118,7 +118,7 @@ def test_csv_rows_equal_solve(tmp_path):
             elif k == "adc_bits":
                 assert cells[k] == str(want)
             else:
-                assert _agrees(k, float(cells[k]), want, table), (k, cells[k], want)
+                assert _agrees(float(cells[k]), want), (k, cells[k], want)
 
 
 def test_grid_and_zip_shapes(tmp_path):

@@ -5,7 +5,6 @@ semantic refusals of inputs no read-out has (issue 21, item 4 and 6)."""
 from __future__ import annotations
 
 import copy
-import math
 from pathlib import Path
 
 import numpy as np
