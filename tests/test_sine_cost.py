@@ -70,7 +70,9 @@ def test_chord_nodes_equal_the_samples_reduction(m, ratio, phase):
 
 
 def test_crest_nodes_and_distribution_at_any_m():
-    assert Q.phases_bound_nodes(crest_distribution(2**20))[:2] == pytest.approx(([2.0**20], [1.0]), rel=1e-15)
+    m_nodes, a_nodes = Q.phases_bound_nodes(crest_distribution(2**20))[:2]
+    np.testing.assert_allclose(m_nodes, [2.0**20], rtol=1e-15)
+    np.testing.assert_allclose(a_nodes, [1.0], rtol=1e-15)
     small = crest_distribution(16)
     np.testing.assert_array_equal(small.count, [8.0, 8.0])
     big = crest_distribution(2**24 + 1)
