@@ -190,7 +190,10 @@ def test_sine_bound_is_classical_when_dithered_and_holds_when_not():
         assert found <= bound * (1 + 1e-9)
         assert bound >= classical * (1 - 1e-12)
         if sp >= 0.8:
-            assert bound == pytest.approx(classical, rel=1e-4)
+            # classical to 1e-4, plus the coefficient table's allowance
+            from gyrocalc.torus_table import CHORD_EXCESS, MARGIN
+
+            assert bound <= classical * (1 + 1e-4 + MARGIN + CHORD_EXCESS)
     # noiseless: the bound is W1/sqrt(2) LSB/A with W1 = sum|w| (4/pi for whole periods);
     # the scan finds about LSB/(2A), one channel's samples all rounding to zero
     w1 = phases_bound_nodes(ph)[3]
