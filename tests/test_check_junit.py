@@ -84,3 +84,16 @@ def test_all_loadable_is_unchanged(tmp_path):
 def test_traceback_reraises(bad):
     with pytest.raises(SpecError, match="noise_flor"):
         run("--traceback", "check", PASS, bad, catch_exceptions=False)
+
+
+def test_xml_forbidden_characters_are_the_complement_of_xml_1_0s():
+    """The few forbidden ranges written out match exactly the characters outside XML 1.0's
+    allowed set (tab, LF, CR, U+0020-U+D7FF, U+E000-U+FFFD, U+10000-U+10FFFF)."""
+    import re
+
+    from gyrocalc.report import _XML_FORBIDDEN
+
+    allowed = re.compile("[\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+    text = "".join(map(chr, range(0x110000)))
+    forbidden = set(_XML_FORBIDDEN.findall(text))
+    assert forbidden == {c for c in text if not allowed.match(c)}
