@@ -108,12 +108,7 @@ def sine_phases(samples_per_estimate: int, frequency_ratio: float, carrier_phase
     m = int(samples_per_estimate)
     # the phase reduced to one period before the cosine keeps its digits at large k;
     # computed in place (one array of M, not five: 128 MB at M = 2^24)
-    c = np.arange(m, dtype=float)
-    c *= float(frequency_ratio)
-    np.mod(c, 1.0, out=c)
-    c *= 2.0 * math.pi
-    c += float(carrier_phase_rad)
-    np.cos(c, out=c)
+    c = _sine_values(np.arange(m, dtype=float), frequency_ratio, carrier_phase_rad)
     e = float(np.dot(c, c))
     if not e > 1e-9 * m:
         raise ValueError("the samples fall on the carrier's zero crossings: they carry no signal")
