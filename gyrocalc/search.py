@@ -320,7 +320,8 @@ def _dither_at(problem: Problem, ia, nb, at, best: _DitherBest) -> None:
     A grid of dither levels with the quick search and without the clipped arc's raise (a
     lower bound: where even it misses at every dither, no dither helps at these bits),
     golden-section refinement of log(dither) between the neighbours of the best (the
-    same), then one full evaluation of the two candidates.
+    same), then one full evaluation of the two candidates; where neither meets, the
+    grid's levels in full (the arc's raise grows with the dither and may move the best).
     """
     model, noise = problem.model, problem.noise_v
     err = model.error
@@ -351,6 +352,19 @@ def _dither_at(problem: Problem, ia, nb, at, best: _DitherBest) -> None:
     d = cand_d[rows_, pick]
     e_min = e_full[rows_, pick]
     good = problem.meets(e_min, ia)
+    # where the clipped arc (left out of the screen) moved the best dither, the grid's
+    # levels evaluated in full: the best of them that meets
+    miss = np.flatnonzero(~good)
+    if miss.size:
+        shape = dgrid[miss].shape
+        e_grid = err(ia[miss], np.broadcast_to(noise[ia[miss]][:, None], shape),
+                     np.broadcast_to(nb_l[miss][:, None], shape), dgrid[miss])
+        kg = np.argmin(e_grid, axis=1)
+        eg = e_grid[np.arange(miss.size), kg]
+        take = problem.meets(eg, ia[miss]) & (eg < e_min[miss])
+        d[miss[take]] = dgrid[miss[take], kg[take]]
+        e_min[miss[take]] = eg[take]
+        good[miss[take]] = True
     pos = at[good]
     best.bits[pos] = nb_l[good]
     best.dither_v[pos] = d[good]
