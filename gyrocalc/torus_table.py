@@ -55,6 +55,9 @@ S_NODES = np.concatenate([np.exp2(np.arange(-64, -32) / 4.0), np.exp2(np.arange(
 RHO_NODES = np.round(np.arange(20) * 0.05, 2)
 #: the largest |rho| in the table [-]
 RHO_MAX = float(RHO_NODES[-1])
+#: |rho| up to this is taken as RHO_MAX: the per-sample correlation derived from an analog
+#: r = 0.95 (r c sp^2 / (s1 s2)) can round to 0.9500000000000002
+_RHO_EDGE = RHO_MAX * (1.0 + 1e-12)
 #: x = 1/M nodes [-]: 0 (M = inf), then 8 per octave from 2^-24 to 1
 X_NODES = np.concatenate([[0.0], np.exp2(np.arange(-192, 1) / 8.0)])
 
@@ -63,14 +66,18 @@ X_NODES = np.concatenate([[0.0], np.exp2(np.arange(-192, 1) / 8.0)])
 #: on 1375 random points across the table (s log-uniform, rho uniform, M log-uniform, at
 #: the x nodes and at M = inf) was 9.5e-5; the tests repeat the comparison. [-]
 MARGIN = 3e-4
-#: the largest excess of the un-raised table over the direct search measured on that
-#: sample: 1.0e-4 (the chord in x and the interpolation together); with the margin the
-#: table's w is at most this much plus MARGIN above the direct search's [-]
-CHORD_EXCESS = 2e-4
+#: the largest excess of the un-raised table over the direct search: 1.0e-4 on that
+#: sample, but up to 4.9e-3 for M between the first two x nodes (1 < M < 2^(1/8), which
+#: only a sine scheme's chord nodes reach: the chord is most curved there) and 7e-4 at
+#: crest M = 3; with the margin the table's w is at most this much plus MARGIN above the
+#: direct search's [-]
+CHORD_EXCESS = 5e-3
 
 #: the smallest coefficient stored [LSB]: below it the model's own round-off (~1e-16 in
 #: the moments) decides, and the bias alone (M = inf) of a well-dithered quantiser is
-#: smaller still; a floor keeps the table's logarithms finite and raises w by at most this
+#: smaller still; a floor keeps the table's logarithms finite. Within a few times the
+#: floor (M = inf and s near dithering only) the interpolation is not a bound: such a w
+#: weighs ~1e-24 in any sine scheme's chord
 W_FLOOR = 1e-12
 
 _TABLE = None
@@ -79,6 +86,8 @@ _TABLE = None
 def save(path, w) -> None:
     """Write the table: w (S, RHO, X), floored at :data:`W_FLOOR`, as float32 rounded up
     (.npy), stored x-major (X, S, RHO) so that the (s, rho) slice at one x is contiguous."""
+    if Path(path).suffix != ".npy":
+        raise ValueError(f"{path}: the table is a .npy file")
     w = np.maximum(np.asarray(w, dtype=float), W_FLOOR)
     if w.shape != (S_NODES.size, RHO_NODES.size, X_NODES.size):
         raise ValueError(f"table of shape {w.shape}, expected {(S_NODES.size, RHO_NODES.size, X_NODES.size)}")
@@ -103,7 +112,7 @@ def load():
 def in_table(s1, s2, rho):
     """Where the table answers: equal per-sample noise up to its last node, |rho| <= :data:`RHO_MAX`."""
     s1, s2, rho = (np.asarray(a, dtype=float) for a in (s1, s2, rho))
-    return (s1 == s2) & (s1 >= 0) & (s1 <= S_NODES[-1]) & (np.abs(rho) <= RHO_MAX)
+    return (s1 == s2) & (s1 >= 0) & (s1 <= S_NODES[-1]) & (np.abs(rho) <= _RHO_EDGE)
 
 
 def _position(u):
@@ -158,7 +167,8 @@ def coefficient(s, rho, m):
     s, rho, m = (np.ravel(a).astype(float) for a in np.broadcast_arrays(s, rho, m))
     out = np.full(s.size, np.nan)
     r = np.abs(rho)
-    ok = (s >= 0) & (s <= S_NODES[-1]) & (r <= RHO_MAX) & (m >= 1)
+    ok = (s >= 0) & (s <= S_NODES[-1]) & (r <= _RHO_EDGE) & (m >= 1)
+    r = np.minimum(r, RHO_MAX)
     out[ok & (s < S_NODES[0])] = math.sqrt(0.5)
     k = np.flatnonzero(ok & (s >= S_NODES[0]))
     if k.size:

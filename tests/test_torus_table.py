@@ -148,3 +148,18 @@ def test_solve_sweep_and_check_agree_on_the_same_points(tmp_path):
         report = check_design(*design_from_mapping(design))
         angle = next(c for c in report.checks if c.name == "angle_error")
         assert angle.value == pytest.approx(case.achieved_angle_error_rad, rel=1e-12)
+
+
+def test_a_correlation_at_the_tables_edge_stays_in_it():
+    """r = 0.95 with c = 1: the per-sample rho (r c sp^2 / (s1 s2)) rounds to
+    0.9500000000000002 at many noises; those points are the table's (so the quick
+    evaluation the bits climb takes as final is the full one)."""
+    from gyrocalc.quantiser import _per_sample
+
+    sp = np.geomspace(1e-3, 4.0, 2000)
+    ps = _per_sample(sp, 0.0, 0.95, 1.0)
+    assert (np.abs(ps.rho) > T.RHO_MAX).any()            # the rounding this test is about
+    assert T.in_table(ps.s1, ps.s2, ps.rho).all()
+    lsb = 2 * 2.5 / 2**17
+    ro = Q.Readout(0.2, 0.2, sp[::50] * lsb / 4.0, -0.95, 1.0, 17, 2.5, 0.0, 16)
+    assert np.array_equal(Q.worst_case(ro, coarse=True), Q.worst_case(ro))

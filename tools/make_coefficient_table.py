@@ -1,14 +1,14 @@
 #!/usr/bin/env python
-"""Generate gyrocalc/data/torus-coefficient.npz, the real quantiser's worst-case coefficient table.
+"""Generate gyrocalc/data/torus-coefficient.npy, the real quantiser's worst-case coefficient table.
 
-    python tools/make_coefficient_table.py                 # the whole table (about 10 min on 2 cores)
-    python tools/make_coefficient_table.py --jobs 1 -o out.npz
+    python tools/make_coefficient_table.py                 # the whole table (about 12 min on 2 cores)
+    python tools/make_coefficient_table.py --jobs 1 -o out.npy
 
 Every node is the torus search of the exact model (:func:`gyrocalc.torus_nodes.node_values`,
 the same grid and refinement as :func:`gyrocalc.quantiser.torus_worst`) at the nodes
 :mod:`gyrocalc.torus_table` defines. The values are stored as float32 rounded up (never
-below the float64 search), with the node axes; tests/test_torus_table.py regenerates a
-sample of nodes and compares.
+below the float64 search), x-major; the node axes are the module's (its loader checks the
+shape); tests/test_torus_table.py regenerates a sample of nodes and compares.
 """
 
 from __future__ import annotations
@@ -38,6 +38,8 @@ def main(argv=None):
     ap.add_argument("-o", "--output", default=str(torus_table.TABLE_PATH))
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
     args = ap.parse_args(argv)
+    if not args.output.endswith(".npy"):
+        ap.error(f"-o {args.output}: the table is a .npy file")
     s = torus_table.S_NODES
     w = np.empty((s.size, torus_table.RHO_NODES.size, torus_table.X_NODES.size))
     t0 = time.perf_counter()
