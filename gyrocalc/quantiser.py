@@ -1399,7 +1399,7 @@ def _worst_case_crest(x: Readout, coarse, clipping):
     rest = ~is_classical(ps.s1, ps.s2, ps.rho)
     if np.any(rest):
         w[rest] = torus_coefficient(ps.s1[rest], ps.s2[rest], ps.rho[rest], m[rest], coarse=coarse)
-    return _with_clipping(w, ps, x, lsb, _CrestArcs(ps, x, lsb)) if clipping else w * lsb / x.amplitude_min_v
+    return _with_clipping(w, ps, x, lsb, _CrestArcs(ps, x, lsb) if clipping else None)
 
 
 @dataclass(frozen=True)
@@ -1433,9 +1433,12 @@ def _per_sample(sp, dd, r, c) -> _PerSample:
 
 def _with_clipping(w, ps: _PerSample, x: Readout, lsb, arcs):
     """``w LSB / A_min``, raised where the samples can reach the clipping levels by the
-    clipped arc's bound (``arcs(mask)``: :func:`_clipping_arc` for those rows). [rad]"""
+    clipped arc's bound (``arcs(mask)``: :func:`_clipping_arc` for those rows; None: not
+    raised, a lower bound for screening). [rad]"""
     a_min, a_max = x.amplitude_min_v, x.amplitude_max_v
     out = w * lsb / a_min
+    if arcs is None:
+        return out
     cmin, cmax = quantiser_levels(x.bits, x.enob_loss)
     u_max = a_max / lsb
     reach = _WINDOW_SIGMAS * np.maximum(ps.s1, ps.s2) + 1.0
@@ -1487,9 +1490,7 @@ def _worst_case_phases(cached, x: Readout, *, coarse=False, clipping=True):
         mm = np.tile(m_nodes, rest.size)
         tw = torus_coefficient(rs1, rs2, rrho, mm, coarse=coarse)
         w[rest] = np.sqrt((tw.reshape(rest.size, k) ** 2) @ a_nodes)
-    if not clipping:
-        return w * lsb / x.amplitude_min_v
-    return _with_clipping(w, ps, x, lsb, _PhaseArcs(ps, x, lsb, phases, w))
+    return _with_clipping(w, ps, x, lsb, _PhaseArcs(ps, x, lsb, phases, w) if clipping else None)
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,8 @@ import math
 
 import numpy as np
 
-from .quantiser import (_GRID_GRADED, _GRID_UNIFORM, _hermite_sums, _series_terms, _torus_grid, classical_w, is_classical, sample_moments)
+from .quantiser import (_GRID_GRADED, _GRID_UNIFORM, _hermite_sums, _series_terms, _series_weights, _torus_grid,
+                        classical_w, is_classical, sample_moments)
 
 __all__ = ["node_values", "GRID_UNIFORM", "GRID_GRADED", "ROUNDS"]
 
@@ -69,7 +70,7 @@ def _row(s, rho, xs, grid):
     """
     p, b, v, h = grid
     nterms = _series_terms(rho) if rho != 0 else 0
-    wts = rho ** (np.arange(nterms) + 1.0) / (np.arange(nterms) + 1.0) if nterms else None
+    wts = _series_weights(rho, nterms) if nterms else None
     c = (h[:, :nterms] * wts) @ h[:, :nterms].T if nterms else np.zeros((p.size, p.size))
     g = p.size
     # the first grid, every x: (x, G, G), in chunks of x to bound the memory
