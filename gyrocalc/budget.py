@@ -135,7 +135,7 @@ def budget_arrays(*, dither_search=True, **point):
         return budget(design_point(**point), dither_search=dither_search)
 
 
-def budget(point, *, dither_search=True) -> dict:
+def budget(point, *, dither_search=True, allocation=None) -> dict:
     """Solve the budget at a resolved design point (:class:`gyrocalc.point.DesignPoint`).
 
     The classical inversion of (13) first (:func:`_classical`), then the exact search
@@ -148,6 +148,11 @@ def budget(point, *, dither_search=True) -> dict:
         The design points (arrays that broadcast).
     dither_search : bool
         As :func:`budget_arrays`.
+    allocation : tuple of float, optional
+        ``(front_end, adc_noise)`` shares of the noise's variance (NaN front end: equal
+        margin): adds the requirement set that holds together (:data:`ALLOCATION_KEYS`,
+        :mod:`gyrocalc.allocation`) and the bits the target needs apart from those a
+        datasheet SNR implies. None: not computed (a sweep).
 
     Returns
     -------
@@ -167,7 +172,10 @@ def budget(point, *, dither_search=True) -> dict:
         problem = Problem(QuantiserErrors.of(point, cl.lam_r, shape), flat(point.target.sigma_rad),
                           flat(cl.noise), flat(cl.bits), flat(cl.bits_noiseless), flat(cl.feasible))
         ex = {k: v.reshape(shape) for k, v in exact(problem, dither_search).items()}
-        return _columns(point, cl, ex)
+        out = _columns(point, cl, ex)
+        if allocation is not None:
+            out.update(_limit_columns(point, cl, problem, out, allocation))
+        return out
 
 
 @dataclass(frozen=True)
@@ -192,6 +200,8 @@ class _Classical:
         Some ADC would do; this ADC's own noise leaves room.
     bits, bits_noiseless : ndarray
         The classical bits with the design's noise and with a noiseless front end. [bit]
+    bits_snr : ndarray
+        The fewest bits whose ideal quantiser fits in a datasheet SNR (NaN: none given). [bit]
     """
 
     lam_r: np.ndarray
@@ -205,6 +215,7 @@ class _Classical:
     feasible: np.ndarray
     bits: np.ndarray
     bits_noiseless: np.ndarray
+    bits_snr: np.ndarray
 
 
 def _bits_for(q_max, fs, loss, g_n, kk):
@@ -245,7 +256,7 @@ def _classical(point) -> _Classical:
     bits_noiseless = np.where(snr_given, np.where(budget ** 2 > fixed2, bits_snr, np.nan),
                               _bits_for(noiseless_room, fs, loss, g_n, k2))
     return _Classical(lam_r, budget, allowed, noise, q_room2, snr_total, fixed2, q_room2 > 0.0, feasible, bits,
-                      bits_noiseless)
+                      bits_noiseless, np.where(snr_given, bits_snr, np.nan))
 
 
 @dataclass(frozen=True)
@@ -435,6 +446,35 @@ def _converter_columns(point, cl: _Classical, ex: dict, feasible) -> dict:
 
 
 
+def _limit_columns(point, cl: _Classical, problem, out: dict, shares) -> dict:
+    """The requirement set that holds together and the bits apart, in the spec's terms
+    (:mod:`gyrocalc.allocation`)."""
+    from .allocation import joint_limits, target_bits
+    from .stages.converter import nsd_of_noise, snr_of_noise
+
+    ch, sa, cv = point.channels, point.sampling, point.converter
+    shape = np.shape(out["adc_bits"])
+    flat = lambda x: np.ravel(np.broadcast_to(x, shape))  # noqa: E731
+    bits, adc_now = flat(out["adc_bits"]), flat(out["adc_noise_v"])
+    bits_snr = np.where(np.isfinite(bits), flat(cl.bits_snr), np.nan)
+    lim = joint_limits(problem, bits, adc_now, *shares)
+    cols = {k: v.reshape(shape) for k, v in lim.items()}
+    cols["adc_bits_target"] = target_bits(problem, bits, adc_now, bits_snr).reshape(shape)
+    cols["adc_bits_snr"] = bits_snr.reshape(shape)
+    cols["adc_enob"] = np.where(np.isfinite(cv.snr_db), (cv.snr_db - 1.76) / 6.02, np.nan) + 0.0 * cols["limit_scale"]
+    n_l, a_l, n_bits = cols["limit_noise_v"], cols["limit_adc_noise_v"], cols["limit_bits"]
+    step = lsb(n_bits, cv.full_scale_v, cv.enob_loss)
+    dens_bw = np.where(np.isfinite(sa.density_bandwidth_hz), sa.density_bandwidth_hz, sa.bandwidth_hz)
+    cols["limit_noise_floor_db"] = _db(n_l / ch.reference_v)
+    cols["limit_sensitivity_v"] = n_l / ch.gain
+    cols["limit_sensitivity_v_per_sqrt_hz"] = n_l / ch.gain / np.sqrt(dens_bw)
+    cols["limit_adc_noise_lsb"] = a_l / step
+    cols["limit_adc_snr_db"] = snr_of_noise(a_l, step, cv.full_scale_v)
+    cols["limit_adc_noise_density_db"] = np.where(a_l > 0, nsd_of_noise(a_l, cv.full_scale_v, sa.sample_rate_hz),
+                                                  -np.inf)
+    return cols
+
+
 #: The per-case output keys, in output order (JSON, CSV columns, sweep rows).
 CASE_KEYS = (
     "noise_floor_db",
@@ -465,13 +505,37 @@ CASE_KEYS = (
     "adc_noise_density_allowed_db",
 )
 
+#: The requirement set that holds together (:mod:`gyrocalc.allocation`) and the bits the
+#: target needs apart from those the datasheet SNR implies: solve's cases (not a sweep's).
+ALLOCATION_KEYS = (
+    "adc_bits_target",
+    "adc_bits_snr",
+    "adc_enob",
+    "limit_bits",
+    "limit_scale",
+    "limit_noise_v",
+    "limit_noise_floor_db",
+    "limit_sensitivity_v",
+    "limit_sensitivity_v_per_sqrt_hz",
+    "limit_adc_noise_v",
+    "limit_adc_noise_lsb",
+    "limit_adc_snr_db",
+    "limit_adc_noise_density_db",
+    "limit_sigma_rad",
+    "limit_share_front_end",
+    "limit_share_adc_noise",
+    "limit_share_quantisation",
+)
+
 # keys that are meaningless where the case is infeasible
 _NEEDS_BITS = {"adc_bits", "ideal_snr_db", "lsb_v", "quantisation_noise_v", "sensitivity_v",
                "sensitivity_v_per_sqrt_hz", "achieved_sigma_rad", "achieved_angle_error_rad", "dithered",
                "adc_bits_classical", "adc_bits_with_dither", "dither_v", "dither_lsb", "achieved_with_dither_rad",
-               "noise_floor_lowest_db", "adc_noise_v", "adc_noise_allowed_v", "adc_noise_density_allowed_db"}
+               "noise_floor_lowest_db", "adc_noise_v", "adc_noise_allowed_v", "adc_noise_density_allowed_db",
+               *ALLOCATION_KEYS}
 #: integer-valued columns (None where there is no number)
-INT_KEYS = {"adc_bits", "adc_bits_classical", "adc_bits_with_dither", "adc_bits_noiseless_front_end"}
+INT_KEYS = {"adc_bits", "adc_bits_classical", "adc_bits_with_dither", "adc_bits_noiseless_front_end",
+            "adc_bits_target", "adc_bits_snr", "limit_bits"}
 
 
 def _scalar(key, value, feasible):
@@ -519,6 +583,9 @@ class Requirements:
         Noise floor above which no ADC resolution meets the target. [dB]
     adc_bits_noiseless_front_end : int or None
         Bits needed if the front end added no noise (None if no finite number). [bit]
+    allocation_rule : str
+        How the requirement set (the cases' ``limit_*``) splits the noise's share of the
+        target: ``equal_margin`` or ``shares`` (:mod:`gyrocalc.allocation`).
     """
 
     target_angle_error_rad: float
@@ -549,6 +616,7 @@ class Requirements:
     target_angle_noise_density_rad_per_sqrt_hz: float | None = None
     target_angle_white_noise_rad: float | None = None
     target_allan_deviation_rad_per_s: float | None = None
+    allocation_rule: str = "equal_margin"
 
 
 #: gyro-level figures of each case, in the target's frame (Requirements.target_frame)
@@ -571,6 +639,17 @@ class Case:
     meet the target; ``noise_floor_lowest_db`` the lowest floor with which they still do,
     where less noise would leave the quantiser undithered enough to miss (None where even
     a noiseless front end meets the target with these bits).
+
+    The requirement set that holds together (:mod:`gyrocalc.allocation`): ``limit_bits``
+    and the analog noise (``limit_noise_v`` at the ADC, ``limit_noise_floor_db``,
+    ``limit_sensitivity_v`` at the input and its density) and the converter's own noise
+    (``limit_adc_noise_v`` per sample, as ``limit_adc_snr_db`` and
+    ``limit_adc_noise_density_db``) that meet the target when all sit at their limits
+    (``limit_sigma_rad``, the target less at most 1e-7 relative), each raised by
+    ``limit_scale`` from its direction, and each item's share of the noise's variance.
+    ``adc_bits_target`` is what the target needs with the converter's own noise held as
+    it is, ``adc_bits_snr`` the fewest bits a datasheet SNR allows, ``adc_enob`` that
+    SNR's (SNR - 1.76) / 6.02. These are None in a sweep.
 
     ``adc_bits`` and the quantities that depend on it are None when not feasible;
     ``noise_floor_required_db`` is then the noise-floor limit and ``margin_db`` how far
@@ -607,6 +686,23 @@ class Case:
     achieved_angle_noise_density_rad_per_sqrt_hz: float | None = None
     achieved_angle_white_noise_rad: float | None = None
     achieved_allan_deviation_rad_per_s: float | None = None
+    adc_bits_target: int | None = None
+    adc_bits_snr: int | None = None
+    adc_enob: float | None = None
+    limit_bits: int | None = None
+    limit_scale: float | None = None
+    limit_noise_v: float | None = None
+    limit_noise_floor_db: float | None = None
+    limit_sensitivity_v: float | None = None
+    limit_sensitivity_v_per_sqrt_hz: float | None = None
+    limit_adc_noise_v: float | None = None
+    limit_adc_noise_lsb: float | None = None
+    limit_adc_snr_db: float | None = None
+    limit_adc_noise_density_db: float | None = None
+    limit_sigma_rad: float | None = None
+    limit_share_front_end: float | None = None
+    limit_share_adc_noise: float | None = None
+    limit_share_quantisation: float | None = None
 
 
 @dataclass(frozen=True)
@@ -627,7 +723,7 @@ class Solution:
             "source": self.source,
             "method": self.method,
             "requirements": {f.name: getattr(self.requirements, f.name) for f in fields(Requirements)},
-            "cases": [{k: getattr(c, k) for k in CASE_KEYS + GYRO_KEYS} for c in self.cases],
+            "cases": [{k: getattr(c, k) for k in CASE_KEYS + GYRO_KEYS + ALLOCATION_KEYS} for c in self.cases],
             "warnings": list(self.warnings),
         }
         if self.systematics is not None:
@@ -662,13 +758,15 @@ def spec_arrays(spec, values: dict | None = None, *, dithered: bool = True) -> d
     return resolve(spec, values, dithered=dithered).keywords()
 
 
-def spec_budget(spec, values=None, *, dither_search=True):
+def spec_budget(spec, values=None, *, dither_search=True, allocation=False):
     """:func:`budget_arrays` of a spec (and swept ``values``), the systematic terms' rule applied.
 
     With terms listed under ``systematics`` the noise gets its share of the target: in
     quadrature where the chosen ADC is dithered, and linearly where it is not (its own
     error then adds to the terms'; :mod:`gyrocalc.systematics`), so those points are
-    solved again with the linear rule.
+    solved again with the linear rule. ``allocation`` adds the requirement set that
+    holds together, by the spec's ``allocation`` shares or equal margin (``budget``'s
+    ``allocation``).
 
     Returns
     -------
@@ -679,12 +777,16 @@ def spec_budget(spec, values=None, *, dither_search=True):
     """
     from .point import resolve
 
-    out = budget(resolve(spec, values), dither_search=dither_search)
+    shares = None
+    if allocation:
+        a = spec.allocation
+        shares = (np.nan, np.nan) if a is None else (a.front_end, a.adc_noise)
+    out = budget(resolve(spec, values), dither_search=dither_search, allocation=shares)
     linear_rule = np.zeros(np.shape(out["noise_floor_db"]), dtype=bool)
     if spec.systematics is not None:
         undithered = np.asarray(out["dithered"]) == 0.0
         if undithered.any():
-            lin = budget(resolve(spec, values, dithered=False), dither_search=dither_search)
+            lin = budget(resolve(spec, values, dithered=False), dither_search=dither_search, allocation=shares)
             out = {k: np.where(np.broadcast_to(undithered, np.shape(v)), lin[k], v) if np.ndim(v) else v
                    for k, v in out.items()}
             linear_rule = np.broadcast_to(undithered, linear_rule.shape)
@@ -718,7 +820,7 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
         from .limits import check_exact_floors
 
         check_exact_floors(len(spec.noise_floor))      # before any work
-    out, linear_rule = spec_budget(spec, None)
+    out, linear_rule = spec_budget(spec, None, allocation=True)
     req, cases = _chain_figures(spec, _requirements(spec, out), _cases(out))
     if method == "exact":
         req, cases = _exact_pass(spec, req, cases)
@@ -728,6 +830,7 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     else:
         raise ValueError(f"unknown method {method!r}; expected 'linear' or 'exact'")
     warnings += _range_warnings(spec, cases)
+    req = replace(req, allocation_rule="equal_margin" if spec.allocation is None else "shares")
     return Solution(req, tuple(cases), tuple(warnings), source, method, spec.amplitude.max,
                     _allocation(spec, cases, linear_rule))
 
@@ -735,8 +838,9 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
 def _cases(out: dict) -> list:
     """One :class:`Case` per design point of :func:`budget`'s columns."""
     shape = out["noise_floor_db"].shape
-    cols = {k: np.broadcast_to(out[k], shape).ravel() for k in CASE_KEYS}
-    return [Case(**{k: _scalar(k, cols[k][i], bool(cols["feasible"][i])) for k in CASE_KEYS})
+    keys = CASE_KEYS + tuple(k for k in ALLOCATION_KEYS if k in out)
+    cols = {k: np.broadcast_to(out[k], shape).ravel() for k in keys}
+    return [Case(**{k: _scalar(k, cols[k][i], bool(cols["feasible"][i])) for k in keys})
             for i in range(out["noise_floor_db"].size)]
 
 

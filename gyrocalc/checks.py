@@ -530,7 +530,10 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
     DesignReport
     """
     fw = _forward(spec, design)
-    results = [_angle_check(spec, design, fw), _clipping_check(spec, fw), _linear_check(fw)]
+    results = [_angle_check(spec, design, fw)]
+    if spec.systematics is not None:
+        results.append(_noise_share_check(spec, fw))
+    results += [_clipping_check(spec, fw), _linear_check(fw)]
     results.extend(_term_checks(spec, design, design.adc_bits))
     return DesignReport(source, tuple(results), fw.noise_v, "linear" if fw.linear_ok else "exact")
 
@@ -577,6 +580,22 @@ def _angle_check(spec: Spec, design: Design, fw: _Forward) -> CheckResult:
         f"worst-case error {format_angle(achieved)} ({spec.target.level.text}) over every angle and A_min..A_max = "
         f"{format_quantity(spec.amplitude.min, 'V')}..{format_quantity(spec.amplitude.max, 'V')} "
         f"{'<=' if ok else '>'} {req}{how}")
+
+
+def _noise_share_check(spec: Spec, fw: _Forward) -> CheckResult:
+    """The noise alone against its share of the error budget (the requirement set's noise
+    line, as each term is checked against its own requirement)."""
+    from .systematics import noise_target
+
+    k = spec.target.level.k
+    limit = k * noise_target(spec, fw.dithered)
+    achieved = k * (fw.quantiser_rad if fw.linear_ok else fw.rms_exact_rad * fw.factor)
+    ok = achieved <= limit * (1.0 + 1e-12)
+    return CheckResult(
+        "noise", ok, achieved, limit, _ratio_db(limit, achieved), "rad",
+        f"the noise alone (analog, ADC, quantisation) {format_angle(achieved)} {'<=' if ok else '>'} its share of "
+        f"the error budget {format_angle(limit)} ({100 * (1 - spec.systematics.share):.0f} % of the target's "
+        f"variance{'' if fw.dithered else ', linearly: the quantiser is not dithered'})")
 
 
 def _with_terms(spec: Spec, fw: _Forward, units) -> tuple:

@@ -261,6 +261,7 @@ def solution_table(sol, console) -> None:
     # ideal SNR (from the bits) and the floor needed (the floor less the margin)
     _print_table(t, console, drop=("density\ninput", "SNR\ndB", f"needed\n{view.ref}"))
     _print_case_notes(sol, console, view, notes)
+    allocation_table(sol, console, view)
     _adc_and_gyro(sol, console, view.ref, view.ang)
     if sol.systematics is not None:
         systematics_table(sol, console, view.ang)
@@ -342,13 +343,80 @@ def _summary_lines(sol, view) -> list[str]:
 
 
 def _answer_line(best, req) -> str:
-    """The one-line answer of a single-floor solution: bits, input noise, ADC SNR."""
-    answer = f"[bold]answer[/] {best.adc_bits} bits, input noise ≤ {format_quantity(best.sensitivity_v, 'V')} rms"
-    if best.sensitivity_v_per_sqrt_hz is not None:
-        answer += f" = {format_quantity(best.sensitivity_v_per_sqrt_hz, 'V/√Hz')}"
-    if best.adc_noise_allowed_v is not None and req.sample_rate_hz is not None:
-        answer += f"; ADC SNR ≥ {best.adc_snr_required_db:.1f} dBFS (full-scale sine)"
-    return answer
+    """The one-line answer of a single-floor solution: the bits and what decides them, then
+    the requirement set that holds together."""
+    answer = f"[bold]answer[/] {best.adc_bits} bits, " + bits_reason(best)
+    if best.limit_bits is None:
+        return answer
+    return answer + "\n[bold]requirements[/] met together: " + ", ".join(_limit_items(best, req))
+
+
+def bits_reason(c) -> str:
+    """Why a feasible case has its bits: the target's need or the datasheet SNR's."""
+    if c.adc_bits_snr is None or c.adc_bits_target is None:
+        return "what the target needs"
+    snr = 6.02 * c.adc_enob + 1.76
+    if c.adc_bits > c.adc_bits_target:
+        fewer = "bit" if c.adc_bits - 1 == 1 else "bits"
+        return (f"set by the ADC's {snr:.1f} dB SNR (ENOB {c.adc_enob:.2f}: {c.adc_bits - 1} {fewer} cannot have "
+                f"it); the target alone needs {c.adc_bits_target}")
+    return f"what the target needs (the ADC's {snr:.1f} dB SNR allows {c.adc_bits_snr} or more)"
+
+
+def _limit_items(c, req) -> list[str]:
+    """The requirement set of a case as phrases: bits, input noise, converter noise."""
+    items = [f"≥ {c.limit_bits} bits", f"input noise ≤ {format_quantity(c.limit_sensitivity_v, 'V')} rms"
+             + (f" = {format_quantity(c.limit_sensitivity_v_per_sqrt_hz, 'V/√Hz')}"
+                if c.limit_sensitivity_v_per_sqrt_hz is not None else "")]
+    if c.limit_adc_noise_v:
+        items.append(f"ADC SNR ≥ {c.limit_adc_snr_db:.1f} dBFS (full-scale sine)")
+    else:
+        items.append("an ADC without noise of its own")
+    margin = 20.0 * math.log10(c.limit_scale)
+    items[-1] += (f"; equal margin {margin:+.1f} dB on the noise" if req.allocation_rule == "equal_margin"
+                  else "; by the allocation's shares")
+    return items
+
+
+def allocation_table(sol, console, view) -> None:
+    """The requirement set that holds together, one row per feasible case: every item at its
+    limit meets the target (the table above gives each item's sensitivity alone)."""
+    from rich.table import Table
+
+    rows = [c for c in sol.cases if c.feasible and c.limit_bits is not None]
+    if not rows:
+        return
+    req = view.req
+    rule = ("equal margin: the front end's and the ADC's noise as given, raised together until the target is just "
+            "met" if req.allocation_rule == "equal_margin" else
+            "by the allocation's shares of the noise's variance, the resolution's slack shared out in proportion")
+    console.print(f"[bold]requirement set[/] every item at its limit meets the target together ({rule})")
+    t = Table(show_header=True, header_style="bold", box=None, pad_edge=False, padding=(0, 1))
+    heads = [f"floor\n{view.ref}", "bits\n≥", f"floor\n≤ {view.ref}", "input noise\n≤ rms"]
+    if view.has_density:
+        heads.append("density\n≤")
+    heads += ["ADC noise\n≤ per sample", "ADC SNR\n≥ dBFS", "margin\ndB", "shares\nfront end", "\nADC",
+              "\nquantisation"]
+    for h in heads:
+        _col(t, h)
+    for c in rows:
+        cells = [f"{c.noise_floor_db:.1f}", str(c.limit_bits), _n(c.limit_noise_floor_db, ".1f"),
+                 format_quantity(c.limit_sensitivity_v, "V")]
+        if view.has_density:
+            cells.append(format_quantity(c.limit_sensitivity_v_per_sqrt_hz, "V/√Hz")
+                         if c.limit_sensitivity_v_per_sqrt_hz is not None else "—")
+        adc = bool(c.limit_adc_noise_v)
+        cells += [format_quantity(c.limit_adc_noise_v, "V") if adc else "0",
+                  _n(c.limit_adc_snr_db, ".1f"), _n(20.0 * math.log10(c.limit_scale), "+.1f"),
+                  f"{100 * c.limit_share_front_end:.1f} %", f"{100 * c.limit_share_adc_noise:.1f} %",
+                  f"{100 * max(c.limit_share_quantisation, 0.0):.1f} %"]
+        t.add_row(*cells)
+    _print_table(t, console, drop=(f"floor\n≤ {view.ref}", "margin\ndB"))
+    notes = ["shares: of the noise's variance at the limits (the quantisation's: what the real quantiser adds)"]
+    if not any(c.limit_adc_noise_v for c in rows):
+        notes.append("the spec gives the ADC no noise of its own, so it gets none: give it a share with "
+                     "allocation.adc_noise")
+    console.print("[dim]" + "; ".join(notes) + "[/]")
 
 
 @dataclass(frozen=True)
@@ -455,7 +523,7 @@ def _print_case_notes(sol, console, view, notes) -> None:
     """The notes under a solution's table: the quantiser, the dither, the fixes."""
     ref, req = view.ref, view.req
     console.print("[dim]achieved: the worst case over every angle and A_min..A_max through the real "
-                  "quantiser[/]")
+                  "quantiser; sensitivity: the largest input noise with every other item as given[/]")
     if notes.decided:
         console.print("[yellow]*[/] the real quantiser decided (the noise does not dither it): LSB/sqrt(12) "
                       "alone would ask for "
@@ -505,8 +573,14 @@ def systematics_table(sol, console, ang) -> None:
     _col(t, "worst case")
     _col(t, "bounds", "left", wrap=True)
     if first is not None:
-        t.add_row("noise", f"{first.adc_bits} bits, ≤ {format_quantity(first.sensitivity_v, 'V')} rms input",
-                  "", f"{ang(first.achieved_sigma_rad)}", "analog + ADC noise + quantisation, 1 sigma (achieved)")
+        if first.limit_bits is not None:
+            t.add_row("noise", f"{first.limit_bits} bits, ≤ {format_quantity(first.limit_sensitivity_v, 'V')} rms input"
+                      + (f", ADC SNR ≥ {first.limit_adc_snr_db:.1f} dBFS" if first.limit_adc_noise_v else ""),
+                      "", f"{ang(first.limit_sigma_rad)}", "analog + ADC noise + quantisation at their limits, "
+                      "1 sigma (the requirement set)")
+        else:
+            t.add_row("noise", f"{first.adc_bits} bits", "", f"{ang(first.achieved_sigma_rad)}",
+                      "analog + ADC noise + quantisation, 1 sigma (achieved)")
     for row in b.terms:
         t.add_row(row.name, _requirement_text(row) + (" residual" if row.calibrated else ""),
                   f"{100 * row.share_fraction:.1f} %", ang(row.share_rad), row.bounds)
@@ -590,7 +664,7 @@ def _adc_and_gyro(sol, console, ref, ang) -> None:
     _print_table(t, console, drop=("ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", "ADC noise\ngiven",
                                    "per sample\nanalog"))
     console.print("[dim]ADC noise: per sample at the ADC input, beside the quantisation (SNR and NSD against a "
-                  "full-scale sine); gyro figures: the achieved worst case as white angle noise at the estimate "
+                  "full-scale sine); allowed, SNR, NSD: sensitivities, each with every other item as given; gyro figures: the achieved worst case as white angle noise at the estimate "
                   "rate" + (", rotation" if req.target_frame == "rotation" else ", electrical") + "[/]")
 
 

@@ -167,20 +167,23 @@ def _flag_key(data: dict, where, name: str, path: tuple, *, given: dict, in_desi
     return path, value
 
 
-def load(spec_file, overrides, flags: dict, extra_blocks=(), *, query: bool = True):
+def load(spec_file, overrides, flags: dict, extra_blocks=(), *, query: bool = True, with_document: bool = False):
     """Build a validated spec from a file (or the default, or flags alone) and overrides.
 
     With ``query``, flags without a spec file make a spec of their own (a terminal
     query); otherwise they patch the spec file or the packaged default. Returns the
     spec, its source's name, the ``extra_blocks`` taken out of the document and the
-    source map.
+    source map (and with ``with_document`` the document as read, a copy, last).
     """
+    import copy
+
     from ..spec import validate_spec
 
     data, where, source = document(spec_file, overrides, flags, query=query)
     blocks = {k: data.pop(k) for k in extra_blocks if k in data}
+    kept = copy.deepcopy(data) if with_document else None
     spec = validate_spec(data, where)
-    return spec, source, blocks, where
+    return (spec, source, blocks, where) + ((kept,) if with_document else ())
 
 
 def load_spec_or_design(spec_file, overrides, flags: dict):

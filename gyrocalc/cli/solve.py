@@ -7,7 +7,7 @@ import click
 from ..errors import ExitStatus
 from .inputs import load
 from .options import FORMAT, OUTPUT, query_options, set_option
-from .outputs import output_format, warn, write_result
+from .outputs import check_output, notes, output_format, say, warn, write_result
 
 
 @click.command("solve")
@@ -16,9 +16,11 @@ from .outputs import output_format, warn, write_result
 @query_options
 @click.option("--method", type=click.Choice(["linear", "exact"]), default="linear", show_default=True,
               help="Invert the linear model (13) or the exact statistics (3), (4).")
+@click.option("--limits-design", "limits_design", type=click.Path(dir_okay=False), metavar="FILE",
+              help="Write a design file with every item of the requirement set at its limit (one noise floor).")
 @FORMAT
 @OUTPUT
-def command(spec_file, overrides, method, fmt, output, **flags):
+def command(spec_file, overrides, method, fmt, output, limits_design, **flags):
     """From an angle target to ADC bits and input-stage sensitivity.
 
     SPEC_FILE is a YAML spec (see `gyrocalc schema`; `-` reads it from standard input);
@@ -29,7 +31,13 @@ def command(spec_file, overrides, method, fmt, output, **flags):
     from ..budget import CASE_KEYS, solve as solve_spec
 
     fmt = output_format("solve", fmt, output, ("table", "json", "yaml", "csv"), "table")
-    spec, source, blocks, _ = load(spec_file, overrides, flags, extra_blocks=("sweep", "design"))
+    if limits_design:
+        check_output(limits_design, "--limits-design")
+    spec, source, blocks, _, document = load(spec_file, overrides, flags, extra_blocks=("sweep", "design"),
+                                             with_document=True)
+    if limits_design and len(spec.noise_floor or (None,)) != 1:
+        raise click.UsageError(f"--limits-design needs one noise floor; the spec gives {len(spec.noise_floor)} "
+                               "(choose one with --noise-floor or --set noise_floor=...)")
     _notes(source, blocks)
     sol = solve_spec(spec, source=source, method=method)
     from ..report import solution_table
@@ -41,6 +49,27 @@ def command(spec_file, overrides, method, fmt, output, **flags):
     from ..sanity import solve_warnings
 
     warn(solve_warnings(sol))
+    if limits_design:
+        return _write_limits_design(limits_design, document, spec, sol)
+    return ExitStatus.OK
+
+
+def _write_limits_design(path, document, spec, sol) -> int:
+    """``--limits-design``: the requirement set as a design file (exit 1 where there is none)."""
+    from ..allocation import limits_design
+    from ..report import write_atomic
+
+    case = sol.cases[0]
+    if case.limit_bits is None:
+        say(f"error: no limits design written to {path}: the spec's point is infeasible")
+        return ExitStatus.CHECK_FAILED
+    import yaml
+
+    text = yaml.safe_dump(limits_design(document, spec, case, sol.systematics), sort_keys=False,
+                          allow_unicode=True)
+    write_atomic(path, "# every item of gyrocalc solve's requirement set at its limit (SI numbers where "
+                       "written bare): `gyrocalc check` passes, one item 5 % beyond fails\n" + text)
+    notes([f"wrote {path}: the requirement set at its limits"])
     return ExitStatus.OK
 
 

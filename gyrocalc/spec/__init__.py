@@ -30,9 +30,9 @@ from __future__ import annotations
 from .document import (DEFAULT_SPEC, STDIN, SourceMap, apply_overrides, load_document, override_source, parse_value,
                        read_spec_text, set_key)
 from .fields import MAX_ADC_BITS, NOISE_REFERENCES, KeyedValueError, parse_range, plain_data, range_count
-from .sections import (SECTIONS, Adc, AllanTarget, Amplitude, FrontEnd, PhaseTerm, Readout, Sensor, Spec,
-                       Systematics, Target, Term, electrical_target, full_scale, key_check, reference, spec_timing,
-                       target_kind, target_per_estimate)
+from .sections import (SECTIONS, Adc, Allocation, AllanTarget, Amplitude, FrontEnd, PhaseTerm, Readout, Sensor,
+                       Spec, Systematics, Target, Term, electrical_target, full_scale, key_check, reference,
+                       spec_timing, target_kind, target_per_estimate)
 from .validate import check_dbfs, check_full_scale, load_spec, load_with_blocks, resolve, spec_json_schema, validate_spec
 
 __all__ = [
@@ -44,6 +44,7 @@ __all__ = [
     "FrontEnd",
     "Readout",
     "Systematics",
+    "Allocation",
     "Term",
     "PhaseTerm",
     "AllanTarget",

@@ -351,6 +351,13 @@ def _share(v: object) -> float:
     return x
 
 
+def _noise_share(v: object) -> float:
+    x = _plain_number(v)
+    if not 0.0 <= x < 1.0:
+        raise UnitError(f"must be a fraction of the noise's variance, at least 0 and below 1, got {v}")
+    return x
+
+
 def _boolean(v: object) -> bool:
     if isinstance(v, bool):
         return v

@@ -28,6 +28,7 @@ from .fields import (
     _noise_floors,
     _noise_ratio,
     _noise_reference,
+    _noise_share,
     _nonnegative,
     _positive,
     _positive_number,
@@ -273,6 +274,36 @@ class Systematics:
                                   "whole systematic budget (1)")
 
 
+_ALLOCATION_DOC = ("fraction of the noise's variance (its share of the target) for {what}; the quantisation "
+                   "takes the rest")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Allocation:
+    """How the noise's share of the target is split into limits that hold together.
+
+    Without this section every noise item keeps its proportion as given and all are
+    raised by one factor until the target is just met (equal margin).
+    """
+
+    front_end: float | None = _f(_noise_share, _ALLOCATION_DOC.format(what="the front end's analog noise"),
+                                 default=None, nullable=True,
+                                 schema={"type": "number", "minimum": 0, "exclusiveMaximum": 1})
+    adc_noise: float = _f(_noise_share, _ALLOCATION_DOC.format(what="the converter's own noise") + " (default 0)",
+                          default=0.0,
+                                 schema={"type": "number", "minimum": 0, "exclusiveMaximum": 1})
+
+    def _check(self):
+        if not self.front_end:
+            raise KeyedValueError("front_end", "give the front end's analog noise a share above 0 (no front end is "
+                                  "noiseless); leave allocation out for equal margin", self.front_end)
+        total = self.front_end + (self.adc_noise or 0.0)
+        if total >= 1.0:
+            raise KeyedValueError("adc_noise" if self.adc_noise else "front_end",
+                                  f"the shares add up to {total:g}: the quantisation needs the rest of the noise's "
+                                  "variance (below 1 in all)")
+
+
 @dataclass(frozen=True, kw_only=True)
 class Spec:
     """A gyrocalc spec: target, amplitudes, noise and read-out chain (SI units inside)."""
@@ -301,6 +332,7 @@ class Spec:
     front_end: FrontEnd = _section(FrontEnd)
     readout: Readout = _section(Readout)
     systematics: Systematics | None = field(default=None, metadata={"section": Systematics, "nullable": True})
+    allocation: Allocation | None = field(default=None, metadata={"section": Allocation, "nullable": True})
 
     def _check(self):
         if self.systematics is not None and self.sensor.frequency is None:
@@ -434,7 +466,7 @@ def reference(noise_reference: str, full_scale_v, gain, amplitude_min_v, amplitu
     return 1.0
 
 
-SECTIONS = (Term, PhaseTerm, Systematics, AllanTarget, Target, Sensor, Amplitude, Adc, FrontEnd, Readout, Spec)
+SECTIONS = (Term, PhaseTerm, Systematics, Allocation, AllanTarget, Target, Sensor, Amplitude, Adc, FrontEnd, Readout, Spec)
 
 
 def key_check(key: str):

@@ -1,0 +1,253 @@
+"""A requirement set that holds together: the noise's share of the target split into limits.
+
+The budget's sensitivities (``sensitivity_v``, ``adc_noise_allowed_v``) each assume that
+every other item stays at its given value; a design with two items at those limits
+misses the target. Here the items of the noise budget get one allocation instead:
+
+- the front end's analog noise n of an estimate (correlated r between the channels),
+- the converter's own noise a per sample (independent per channel, a dither),
+- the resolution N (the quantisation takes what the other two leave),
+
+chosen so that with every item exactly at its limit the real quantiser's worst case over
+every angle and amplitude (:func:`gyrocalc.quantiser.worst_case`) is the target:
+
+    E(n_L, a_L, N) = sigma*.
+
+Two rules give the direction (n_d, a_d) and N; both then raise n and a by one factor t
+until the target is just met (a bracketed root in t, the slack of the integer N shared
+out in proportion):
+
+- **equal margin** (the default): the design as given, (n_0, a_0), at the bits the
+  target asks for; every item keeps its proportion and gets the same margin, 20 log10 t;
+- **shares** (``allocation: {front_end, adc_noise}``): n_d^2 lambda_R = f_F B^2 and
+  g a_d^2 = f_A B^2 of the noise's budget B = sigma* A_min (at the ADC), N the fewest
+  bits that meet the target with those, the quantisation taking the rest.
+
+The shares reported are each item's part of the noise's variance at the limits:
+n_L^2 lambda_R / B^2, g a_L^2 / B^2, and for the quantisation what the real quantiser's
+worst case adds beyond them, (E / sigma*)^2 minus the two.
+
+Also here: the resolution the target needs (the given converter's own noise held as it
+is) apart from the resolution a datasheet SNR implies (:func:`target_bits`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .search import MAX_BITS, bracketed_root
+
+__all__ = ["LIMIT_KEYS", "joint_limits", "target_bits", "limits_design", "WRITE_INSIDE"]
+
+#: the allocation's columns (per design point; NaN where the point is infeasible)
+LIMIT_KEYS = ("limit_scale", "limit_noise_v", "limit_adc_noise_v", "limit_bits", "limit_sigma_rad",
+              "limit_share_front_end", "limit_share_adc_noise", "limit_share_quantisation")
+
+#: the bracket of the scale's root is widened this many times (a factor 2 each) at most
+_WIDEN = 40
+
+
+def joint_limits(problem, bits, adc_now, share_front_end=np.nan, share_adc=np.nan) -> dict:
+    """The noise items' limits that meet the target together, per design point.
+
+    Parameters
+    ----------
+    problem : gyrocalc.search.Problem
+        The points (their error model, target sigma* [rad] and analog noise [V]).
+    bits : ndarray
+        The resolution the budget found (NaN: infeasible). [bit]
+    adc_now : ndarray
+        The converter's own noise per sample at ``bits``, as given. [V rms]
+    share_front_end, share_adc : float or ndarray
+        The ``allocation`` shares of the noise's variance; NaN front-end share: equal margin. [-]
+
+    Returns
+    -------
+    dict of ndarray
+        :data:`LIMIT_KEYS`: the common factor t [-], the analog noise limit n_L of
+        channel 1's estimate at the ADC [V], the converter noise limit a_L per sample
+        [V rms], the bits N [bit], the worst case at the limits [rad] (the target, less
+        at most 1e-7 relative) and the three shares of the noise's variance [-].
+    """
+    model, sig = problem.model, problem.sigma_rad
+    size = sig.size
+    out = {k: np.full(size, np.nan) for k in LIMIT_KEYS}
+    f_fe = np.broadcast_to(np.asarray(share_front_end, dtype=float), (size,))
+    f_adc = np.nan_to_num(np.broadcast_to(np.asarray(share_adc, dtype=float), (size,)))
+    j = np.flatnonzero(np.isfinite(bits))
+    if not j.size:
+        return out
+    lam, g, b = model.lam_r[j], model.noise_gain[j], sig[j] * model.a_min[j]
+    by_share = np.isfinite(f_fe[j])
+    n_d = np.where(by_share, np.sqrt(np.where(by_share, f_fe[j], 0.0) / lam) * b, problem.noise_v[j])
+    a_d = np.where(by_share, np.sqrt(f_adc[j] / g) * b, np.nan_to_num(adc_now[j]))
+    n_bits = np.where(by_share, np.nan, bits[j])
+    k = np.flatnonzero(by_share)
+    if k.size:
+        n_bits[k] = _fewest_bits(problem, j[k], n_d[k], a_d[k], 1.0 - f_fe[j[k]] - f_adc[j[k]])
+    ok = np.isfinite(n_bits) & (n_d > 0)
+    j, n_d, a_d, n_bits, lam, g, b = (x[ok] for x in (j, n_d, a_d, n_bits, lam, g, b))
+    if not j.size:
+        return out
+
+    def excess(kk, t):
+        e = model.error(j[kk], t * n_d[kk], n_bits[kk], t * a_d[kk], adc=False)
+        return e / sig[j[kk]] - 1.0
+
+    lo = np.ones(j.size)
+    # the classical scale: q^2 + t^2 (n^2 lambda_R + g a^2) = B^2; the exact worst case is
+    # at least the classical one, so the root lies below it (widened where round-off says not)
+    q2 = g * model.lsb(n_bits, j) ** 2 / 12.0
+    hi = np.sqrt(np.maximum(b * b - q2, 0.0) / (n_d * n_d * lam + g * a_d * a_d))
+    hi = np.maximum(hi, 1.0) * (1.0 + 1e-9)
+    idx = np.arange(j.size)
+    for _ in range(_WIDEN):
+        short = np.flatnonzero(excess(idx, hi) < 0)
+        if not short.size:
+            break
+        hi[short] *= 2.0
+    t, _ = bracketed_root(excess, lo, hi)
+    n_l, a_l = t * n_d, t * a_d
+    e = model.error(j, n_l, n_bits, a_l, adc=False)
+    f_n, f_a = n_l * n_l * lam / (b * b), g * a_l * a_l / (b * b)
+    for key, v in zip(LIMIT_KEYS, (t, n_l, a_l, n_bits, e, f_n, f_a, (e / sig[j]) ** 2 - f_n - f_a)):
+        out[key][j] = v
+    return out
+
+
+def _fewest_bits(problem, i, n, a, q_share):
+    """The fewest bits that meet the target with analog noise ``n`` and converter noise ``a``
+    (both fixed) at the points ``i``, climbing from the classical count of the
+    quantisation's share ``q_share`` of the noise's variance (NaN: none up to MAX_BITS). [bit]"""
+    model = problem.model
+    b = problem.sigma_rad[i] * model.a_min[i]
+    q_max = np.sqrt(q_share) * b
+    # q(N) = LSB(N) sqrt(g / 12) <= q_max
+    step_max = q_max / np.sqrt(model.noise_gain[i] / 12.0)
+    start = np.maximum(np.ceil(model.loss[i] + np.log2(2.0 * model.fs[i] / step_max) - 1e-9), 1.0)
+    out = np.full(i.size, np.nan)
+    todo = np.arange(i.size)
+    base = start.copy()
+    while todo.size:
+        cand = base[todo][:, None] + np.arange(4.0)
+        shape = cand.shape
+        e = model.error(i[todo], np.broadcast_to(n[todo][:, None], shape), cand,
+                        np.broadcast_to(a[todo][:, None], shape), adc=False)
+        meets = problem.meets(e, i[todo])
+        hit = meets.any(axis=1)
+        first = np.argmax(meets, axis=1)
+        out[todo[hit]] = cand[hit, first[hit]]
+        base[todo] += 4.0
+        todo = todo[~hit & (base[todo] <= MAX_BITS)]
+    return out
+
+
+def target_bits(problem, bits, adc_now, bits_snr):
+    """The fewest bits the target needs with the given converter's own noise held as it is.
+
+    With a datasheet SNR the budget cannot go below the resolution whose ideal quantiser
+    fits in that SNR (``bits_snr``); the target itself may need fewer, with the
+    converter's own noise at ``bits`` as a fixed voltage dithering them. Elsewhere the
+    answer is ``bits``.
+
+    Parameters
+    ----------
+    problem : gyrocalc.search.Problem
+    bits : ndarray
+        The budget's bits (NaN: infeasible). [bit]
+    adc_now : ndarray
+        The converter's own noise per sample at ``bits``. [V rms]
+    bits_snr : ndarray
+        The fewest bits the SNR allows (NaN: no SNR given). [bit]
+
+    Returns
+    -------
+    ndarray
+        The target's bits (NaN where ``bits`` is). [bit]
+    """
+    model = problem.model
+    out = np.array(bits, dtype=float)
+    i = np.flatnonzero(np.isfinite(bits) & np.isfinite(bits_snr) & (bits <= bits_snr))
+    while i.size:
+        fewer = out[i] - 1.0
+        live = fewer >= np.floor(model.loss[i]) + 1.0
+        i, fewer = i[live], fewer[live]
+        if not i.size:
+            break
+        e = model.error(i, problem.noise_v[i], fewer, np.nan_to_num(adc_now[i]), adc=False)
+        hit = problem.meets(e, i)
+        out[i[hit]] = fewer[hit]
+        i = i[hit]
+    return out
+
+
+#: a value written to a limits design is moved this far (relative) to the side that meets
+#: the target, so that its decimal form cannot land a rounding beyond the limit
+WRITE_INSIDE = 1e-9
+
+
+def limits_design(document: dict, spec, case, systematics=None) -> dict:
+    """A design file with every item of the requirement set at its limit.
+
+    The spec's document with the converter's noise at its limit (as the spec gives it:
+    ``adc.snr``, ``adc.noise_density`` or ``adc.transition_noise``; an SNR where it gives
+    none), and a ``design:`` block with the bits, the front end's noise at its limit
+    (a density where the spec gives one, else a noise floor) and each budgeted systematic
+    term at its requirement. Every value is moved :data:`WRITE_INSIDE` (relative) inside
+    its limit. `gyrocalc check` of it passes and any one item 5 % beyond its limit fails.
+
+    Parameters
+    ----------
+    document : dict
+        The spec as read (its keys and values as written).
+    spec : gyrocalc.spec.Spec
+        The validated spec.
+    case : gyrocalc.budget.Case
+        A feasible case with its requirement set (``limit_*``).
+    systematics : gyrocalc.systematics.SystematicBudget, optional
+        The terms' requirements.
+
+    Returns
+    -------
+    dict
+        The design document (plain data, SI numbers where a value is written).
+    """
+    import copy
+
+    if case.limit_bits is None:
+        raise ValueError("the case has no requirement set (it is infeasible)")
+    out = copy.deepcopy(document)
+    for key in ("sweep", "design"):
+        out.pop(key, None)
+    down, up = 1.0 - WRITE_INSIDE, 1.0 + WRITE_INSIDE
+    adc = out.setdefault("adc", {})
+    if case.limit_adc_noise_v:
+        if spec.adc.noise_density is not None:
+            adc["noise_density"] = f"{case.limit_adc_noise_density_db - 20 * math.log10(up)!r} dBFS/Hz"
+        elif spec.adc.transition_noise is not None:
+            adc["transition_noise"] = f"{case.limit_adc_noise_lsb * down!r} LSB"
+        else:
+            adc["snr"] = f"{case.limit_adc_snr_db + 20 * math.log10(up)!r} dB"
+            adc.pop("noise_density", None)
+            adc.pop("transition_noise", None)
+    design = {"adc_bits": int(case.limit_bits)}
+    if spec.front_end.noise_density is not None:
+        design["noise_density"] = case.limit_sensitivity_v_per_sqrt_hz * down
+    else:
+        design["noise_floor"] = f"{case.limit_noise_floor_db + 20 * math.log10(down)!r} dB"
+    for term in (systematics.terms if systematics is not None else ()):
+        if not math.isfinite(term.requirement):
+            continue
+        value = term.requirement * down
+        if term.name == "offset":
+            design["offset"] = {"channel_1": value, "channel_2": 0.0}
+        elif term.name == "phase_error":
+            design["phase_error"] = {"value": value, "quadrature": spec.systematics.phase_error.quadrature}
+        elif term.calibrated:
+            design[term.name] = {"value": value, "calibrated_to": value}
+        else:
+            design[term.name] = value
+    out["design"] = design
+    return out
