@@ -96,25 +96,65 @@ def joint_limits(problem, bits, adc_now, share_front_end=np.nan, share_adc=np.na
         e = model.error(j[kk], t * n_d[kk], n_bits[kk], t * a_d[kk], adc=False)
         return e / sig[j[kk]] - 1.0
 
-    lo = np.ones(j.size)
-    # the classical scale: q^2 + t^2 (n^2 lambda_R + g a^2) = B^2; the exact worst case is
-    # at least the classical one, so the root lies below it (widened where round-off says not)
+    # the classical scale: q^2 + t^2 (n^2 lambda_R + g a^2) = B^2 (the exact worst case is at
+    # least the classical one, so the root lies at or below it)
     q2 = g * model.lsb(n_bits, j) ** 2 / 12.0
-    hi = np.sqrt(np.maximum(b * b - q2, 0.0) / (n_d * n_d * lam + g * a_d * a_d))
-    hi = np.maximum(hi, 1.0) * (1.0 + 1e-9)
-    idx = np.arange(j.size)
-    for _ in range(_WIDEN):
-        short = np.flatnonzero(excess(idx, hi) < 0)
-        if not short.size:
-            break
-        hi[short] *= 2.0
-    t, _ = bracketed_root(excess, lo, hi)
+    t_c = np.maximum(np.sqrt(np.maximum(b * b - q2, 0.0) / (n_d * n_d * lam + g * a_d * a_d)), 1.0)
+    t = _scale_root(excess, t_c)
     n_l, a_l = t * n_d, t * a_d
     e = model.error(j, n_l, n_bits, a_l, adc=False)
+    # where the secant's answer does not meet the target (round-off): the bracketed root
+    bad = np.flatnonzero(~problem.meets(e, j))
+    if bad.size:
+        t[bad], _ = bracketed_root(lambda kk, x: excess(bad[kk], x), np.ones(bad.size), _widened(excess, bad, t_c))
+        n_l, a_l = t * n_d, t * a_d
+        e[bad] = model.error(j[bad], n_l[bad], n_bits[bad], a_l[bad], adc=False)
     f_n, f_a = n_l * n_l * lam / (b * b), g * a_l * a_l / (b * b)
     for key, v in zip(LIMIT_KEYS, (t, n_l, a_l, n_bits, e, f_n, f_a, (e / sig[j]) ** 2 - f_n - f_a)):
         out[key][j] = v
     return out
+
+
+def _scale_root(excess, t_c):
+    """The scale t >= 1 where excess(t) = 0 (just inside: <= 0), per point: from the classical scale
+    ``t_c``, one step as if the worst case grew in proportion to t, then secant steps in
+    log t (the worst case is the classical one times a factor that varies slowly with
+    the noise), moved inside by the last residual; a bracketed root where these do not
+    settle in six steps. [-]"""
+    idx = np.arange(t_c.size)
+    x0 = np.log(t_c)
+    g0 = excess(idx, t_c)
+    x1 = np.maximum(x0 - np.log1p(np.maximum(g0, -0.5)), 0.0)
+    t = np.where(np.abs(g0) <= 1e-10, t_c * (1.0 - np.maximum(g0, 0.0) - 1e-10), np.nan)
+    todo = np.isnan(t)
+    for _ in range(6):
+        k = np.flatnonzero(todo)
+        if not k.size:
+            break
+        g1 = excess(k, np.exp(x1[k]))
+        conv = np.abs(g1) <= 1e-10
+        t[k[conv]] = np.exp(x1[k[conv]]) * (1.0 - np.maximum(g1[conv], 0.0) - 1e-10)
+        todo[k[conv]] = False
+        den = g1 - g0[k]
+        step = np.where(den != 0, g1 * (x1[k] - x0[k]) / np.where(den != 0, den, 1.0), 0.0)
+        x0[k], g0[k] = x1[k], g1
+        x1[k] = np.maximum(x1[k] - step, 0.0)
+    k = np.flatnonzero(todo)
+    if k.size:
+        t[k], _ = bracketed_root(lambda kk, x: excess(k[kk], x), np.ones(k.size), _widened(excess, k, t_c))
+    return t
+
+
+def _widened(excess, k, t_c):
+    """An upper end for the scale's root at the points ``k``: ``t_c``, doubled where the
+    target is still met there (round-off in the classical scale). [-]"""
+    hi = t_c[k] * (1.0 + 1e-9)
+    for _ in range(_WIDEN):
+        short = np.flatnonzero(excess(k, hi) < 0)
+        if not short.size:
+            break
+        hi[short] *= 2.0
+    return hi
 
 
 def _fewest_bits(problem, i, n, a, q_share):
