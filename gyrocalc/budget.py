@@ -586,6 +586,9 @@ class Requirements:
     allocation_rule : str
         How the requirement set (the cases' ``limit_*``) splits the noise's share of the
         target: ``equal_margin`` or ``shares`` (:mod:`gyrocalc.allocation`).
+    adc_noise_key : str or None
+        How the spec gives the converter's own noise (``snr``, ``noise_density``,
+        ``transition_noise``; None: not at all), the form its limit is stated in.
     """
 
     target_angle_error_rad: float
@@ -617,6 +620,7 @@ class Requirements:
     target_angle_white_noise_rad: float | None = None
     target_allan_deviation_rad_per_s: float | None = None
     allocation_rule: str = "equal_margin"
+    adc_noise_key: str | None = None
 
 
 #: gyro-level figures of each case, in the target's frame (Requirements.target_frame)
@@ -830,7 +834,9 @@ def solve(spec, *, source: str = "", method: str = "linear") -> Solution:
     else:
         raise ValueError(f"unknown method {method!r}; expected 'linear' or 'exact'")
     warnings += _range_warnings(spec, cases)
-    req = replace(req, allocation_rule="equal_margin" if spec.allocation is None else "shares")
+    req = replace(req, allocation_rule="equal_margin" if spec.allocation is None else "shares",
+                  adc_noise_key=next((k for k in ("snr", "noise_density", "transition_noise")
+                                      if getattr(spec.adc, k) is not None), None))
     return Solution(req, tuple(cases), tuple(warnings), source, method, spec.amplitude.max,
                     _allocation(spec, cases, linear_rule))
 

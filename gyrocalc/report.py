@@ -369,13 +369,22 @@ def _limit_items(c, req) -> list[str]:
              + (f" = {format_quantity(c.limit_sensitivity_v_per_sqrt_hz, 'V/√Hz')}"
                 if c.limit_sensitivity_v_per_sqrt_hz is not None else "")]
     if c.limit_adc_noise_v:
-        items.append(f"ADC SNR ≥ {c.limit_adc_snr_db:.1f} dBFS (full-scale sine)")
+        items.append(_adc_limit(c, req))
     else:
         items.append("an ADC without noise of its own")
     margin = 20.0 * math.log10(c.limit_scale)
     items[-1] += (f"; equal margin {margin:+.1f} dB on the noise" if req.allocation_rule == "equal_margin"
                   else "; by the allocation's shares")
     return items
+
+
+def _adc_limit(c, req) -> str:
+    """The converter's limit in the form the spec gives its noise."""
+    if req.adc_noise_key == "noise_density":
+        return f"ADC NSD ≤ {c.limit_adc_noise_density_db:.1f} dBFS/Hz (full-scale sine)"
+    if req.adc_noise_key == "transition_noise":
+        return f"ADC transition noise ≤ {c.limit_adc_noise_lsb:.3g} LSB rms"
+    return f"ADC SNR ≥ {c.limit_adc_snr_db:.1f} dBFS (full-scale sine)"
 
 
 def allocation_table(sol, console, view) -> None:
@@ -392,11 +401,12 @@ def allocation_table(sol, console, view) -> None:
             "by the allocation's shares of the noise's variance, the resolution's slack shared out in proportion")
     console.print(f"[bold]requirement set[/] every item at its limit meets the target together ({rule})")
     t = Table(show_header=True, header_style="bold", box=None, pad_edge=False, padding=(0, 1))
-    heads = [f"floor\n{view.ref}", "bits\n≥", f"floor\n≤ {view.ref}", "input noise\n≤ rms"]
+    adc_head = {"noise_density": "ADC NSD\n≤ dBFS/Hz", "transition_noise": "ADC noise\n≤ LSB"}.get(
+        req.adc_noise_key, "ADC SNR\n≥ dBFS")
+    heads = [f"floor\n{view.ref}", "bits\n≥", f"floor\n≤ {view.ref}", "input\n≤ rms"]
     if view.has_density:
         heads.append("density\n≤")
-    heads += ["ADC noise\n≤ per sample", "ADC SNR\n≥ dBFS", "margin\ndB", "shares\nfront end", "\nADC",
-              "\nquantisation"]
+    heads += ["ADC noise\n≤ rms", adc_head, "margin\ndB", "front end\nshare", "ADC\nshare", "quant.\nshare"]
     for h in heads:
         _col(t, h)
     for c in rows:
@@ -406,13 +416,19 @@ def allocation_table(sol, console, view) -> None:
             cells.append(format_quantity(c.limit_sensitivity_v_per_sqrt_hz, "V/√Hz")
                          if c.limit_sensitivity_v_per_sqrt_hz is not None else "—")
         adc = bool(c.limit_adc_noise_v)
-        cells += [format_quantity(c.limit_adc_noise_v, "V") if adc else "0",
-                  _n(c.limit_adc_snr_db, ".1f"), _n(20.0 * math.log10(c.limit_scale), "+.1f"),
+        form = {"noise_density": lambda: _n(c.limit_adc_noise_density_db, ".1f"),
+                "transition_noise": lambda: f"{c.limit_adc_noise_lsb:.3g}"}.get(
+                    req.adc_noise_key, lambda: _n(c.limit_adc_snr_db, ".1f"))
+        cells += [format_quantity(c.limit_adc_noise_v, "V") if adc else "0", form() if adc else "—",
+                  _n(20.0 * math.log10(c.limit_scale), "+.1f"),
                   f"{100 * c.limit_share_front_end:.1f} %", f"{100 * c.limit_share_adc_noise:.1f} %",
                   f"{100 * max(c.limit_share_quantisation, 0.0):.1f} %"]
         t.add_row(*cells)
-    _print_table(t, console, drop=(f"floor\n≤ {view.ref}", "margin\ndB"))
-    notes = ["shares: of the noise's variance at the limits (the quantisation's: what the real quantiser adds)"]
+    # narrow terminals: the converter's noise in volts (its SNR stays), the floor (the
+    # input noise stays), the density, the margin go first
+    _print_table(t, console, drop=("ADC noise\n≤ rms", f"floor\n≤ {view.ref}", "density\n≤", "margin\ndB"))
+    notes = ["ADC noise: its own, per sample; shares: of the noise's variance at the limits (the quantisation's: "
+             "what the real quantiser adds)"]
     if not any(c.limit_adc_noise_v for c in rows):
         notes.append("the spec gives the ADC no noise of its own, so it gets none: give it a share with "
                      "allocation.adc_noise")

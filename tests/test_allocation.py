@@ -242,3 +242,23 @@ def test_load_spec_keeps_allocation(tmp_path):
     p.write_text(yaml.safe_dump(doc))
     spec = load_spec(p)
     assert (spec.allocation.front_end, spec.allocation.adc_noise) == (0.5, 0.0)
+
+
+@pytest.mark.slow
+def test_simulate_at_the_limits_finds_the_target(tmp_path):
+    # at the limits the true worst case is the target: the samples agree with the
+    # prediction (= the target) within their standard error, 1/sqrt(2 x 400) relative
+    import json
+
+    out = tmp_path / "limits.yaml"
+    r = CliRunner().invoke(main, ["solve", str(CONFIGS / "hrg-datasheet.yaml"), "--limits-design", str(out)],
+                           catch_exceptions=False)
+    assert r.exit_code == 0
+    r = CliRunner().invoke(main, ["simulate", str(out), "--trials", "400", "--angles", "36", "--format", "json"],
+                           catch_exceptions=False)
+    data = json.loads(r.stdout)
+    target = data["target_angle_error_rad"]
+    worst = data["amplitudes"][0]
+    assert worst["predicted_worst_rad"] == pytest.approx(target, rel=1e-6)
+    assert abs(data["achieved_angle_error_rad"] - target) <= 3 * data["achieved_se_rad"]
+    assert data["verdict"] != "misses"

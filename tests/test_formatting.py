@@ -7,6 +7,7 @@
 """
 
 import math
+import re
 
 import pytest
 
@@ -139,7 +140,7 @@ def test_the_piped_default_is_200_wide():
     wide = _run(["solve", CONFIGS + "hrg-error-budget.yaml"], None)
     assert "not shown at this width" not in wide
     assert max(cell_len(line) for line in wide.splitlines()) > 150
-    assert "term                               requirement   share     worst case  bounds" in wide
+    assert re.search(r"^term +requirement +share +worst case +bounds", wide, re.M)
 
 
 def test_narrow_columns_dropped_are_named():

@@ -339,8 +339,8 @@ def test_workflow_command_runs_and_its_junit_parses(tmp_path):
     assert r.returncode == 1, r.stderr                        # design-fail fails on purpose
     root = ET.parse(xml).getroot()
     assert root.tag == "testsuites"
-    # one test case per check of each design (the error-budget design adds one per term)
-    expected = sum(3 + (6 if "error-budget" in f else 0) for f in files)
+    # one test case per check of each design (the error-budget design adds the noise and one per term)
+    expected = sum(3 + (7 if "error-budget" in f else 0) for f in files)     # the noise and six terms
     assert (root.get("tests"), root.get("failures"), root.get("errors")) == (str(expected), "1", "0")
     assert [s.get("name") for s in root.findall("testsuite")] == files
     (failure,) = root.iter("failure")
