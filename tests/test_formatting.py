@@ -7,7 +7,6 @@
 """
 
 import math
-import re
 
 import pytest
 
