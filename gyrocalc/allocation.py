@@ -99,50 +99,68 @@ def joint_limits(problem, bits, adc_now, share_front_end=np.nan, share_adc=np.na
     # the classical scale: q^2 + t^2 (n^2 lambda_R + g a^2) = B^2 (the exact worst case is at
     # least the classical one, so the root lies at or below it)
     q2 = g * model.lsb(n_bits, j) ** 2 / 12.0
-    t_c = np.maximum(np.sqrt(np.maximum(b * b - q2, 0.0) / (n_d * n_d * lam + g * a_d * a_d)), 1.0)
-    t = _scale_root(excess, t_c)
+    scaled2 = n_d * n_d * lam + g * a_d * a_d
+
+    def classical_scale(factor):
+        # the scale at which factor times the classical worst case is the target
+        return np.maximum(np.sqrt(np.maximum((b / factor) ** 2 - q2, 0.0) / scaled2), 1.0)
+
+    t, g_t = _scale_root(excess, classical_scale)
     n_l, a_l = t * n_d, t * a_d
-    e = model.error(j, n_l, n_bits, a_l, adc=False)
-    # where the secant's answer does not meet the target (round-off): the bracketed root
-    bad = np.flatnonzero(~problem.meets(e, j))
-    if bad.size:
-        t[bad], _ = bracketed_root(lambda kk, x: excess(bad[kk], x), np.ones(bad.size), _widened(excess, bad, t_c))
-        n_l, a_l = t * n_d, t * a_d
-        e[bad] = model.error(j[bad], n_l[bad], n_bits[bad], a_l[bad], adc=False)
+    e = sig[j] * (1.0 + g_t)
     f_n, f_a = n_l * n_l * lam / (b * b), g * a_l * a_l / (b * b)
+    # extreme but valid inputs (a 1e300 V full scale) may leave no finite scale: no set there
+    good = np.isfinite(t) & np.isfinite(n_l) & np.isfinite(e) & problem.meets(e, j)
     for key, v in zip(LIMIT_KEYS, (t, n_l, a_l, n_bits, e, f_n, f_a, (e / sig[j]) ** 2 - f_n - f_a)):
-        out[key][j] = v
+        out[key][j[good]] = v[good]
     return out
 
 
-def _scale_root(excess, t_c):
-    """The scale t >= 1 where excess(t) = 0 (just inside: <= 0), per point: from the classical scale
-    ``t_c``, one step as if the worst case grew in proportion to t, then secant steps in
-    log t (the worst case is the classical one times a factor that varies slowly with
-    the noise), moved inside by the last residual; a bracketed root where these do not
-    settle in six steps. [-]"""
+#: the scale's root is sought at this excess (relative to the target) within :data:`_AIM_TOL`:
+#: every point it settles at meets the target, by 1e-11 to 9e-11
+_AIM = -5e-11
+_AIM_TOL = 4e-11
+
+
+def _scale_root(excess, classical_scale):
+    """The scale t >= 1 where the excess is just below 0, per point, and the excess there.
+
+    From the classical scale (``classical_scale(1)``): one step to the classical scale of
+    the factor found there (the real quantiser's worst case is the classical one times a
+    factor that varies slowly with the noise), then secant steps in log t aimed at an
+    excess of :data:`_AIM`, so that the last evaluation is the answer and meets the
+    target; a bracketed root where six steps do not settle.
+
+    Returns
+    -------
+    t, g : ndarray
+        The scale [-] and the excess E / sigma* - 1 there [-], <= 0.
+    """
+    t_c = classical_scale(1.0)
     idx = np.arange(t_c.size)
     x0 = np.log(t_c)
-    g0 = excess(idx, t_c)
-    x1 = np.maximum(x0 - np.log1p(np.maximum(g0, -0.5)), 0.0)
-    t = np.where(np.abs(g0) <= 1e-10, t_c * (1.0 - np.maximum(g0, 0.0) - 1e-10), np.nan)
+    h0 = excess(idx, t_c) - _AIM
+    t = np.where(np.abs(h0) <= _AIM_TOL, t_c, np.nan)
+    g_t = h0 + _AIM
+    x1 = np.log(classical_scale(1.0 + np.maximum(h0 + _AIM, -0.5)))
     todo = np.isnan(t)
     for _ in range(6):
         k = np.flatnonzero(todo)
         if not k.size:
             break
-        g1 = excess(k, np.exp(x1[k]))
-        conv = np.abs(g1) <= 1e-10
-        t[k[conv]] = np.exp(x1[k[conv]]) * (1.0 - np.maximum(g1[conv], 0.0) - 1e-10)
+        h1 = excess(k, np.exp(x1[k])) - _AIM
+        conv = np.abs(h1) <= _AIM_TOL
+        t[k[conv]], g_t[k[conv]] = np.exp(x1[k[conv]]), h1[conv] + _AIM
         todo[k[conv]] = False
-        den = g1 - g0[k]
-        step = np.where(den != 0, g1 * (x1[k] - x0[k]) / np.where(den != 0, den, 1.0), 0.0)
-        x0[k], g0[k] = x1[k], g1
+        den = h1 - h0[k]
+        step = np.where(den != 0, h1 * (x1[k] - x0[k]) / np.where(den != 0, den, 1.0), 0.0)
+        x0[k], h0[k] = x1[k], h1
         x1[k] = np.maximum(x1[k] - step, 0.0)
     k = np.flatnonzero(todo)
     if k.size:
         t[k], _ = bracketed_root(lambda kk, x: excess(k[kk], x), np.ones(k.size), _widened(excess, k, t_c))
-    return t
+        g_t[k] = excess(k, t[k])
+    return t, g_t
 
 
 def _widened(excess, k, t_c):
