@@ -59,6 +59,8 @@ CASES = [
     ("  max: 2 V", "  max: 2 furlongs", 5, "amplitude.max", r"unknown unit 'furlongs'.*units: V, mV"),
     ("correlation: 0.2", "correlation: 1", 7, "correlation", r"-1 < r < 1, got 1"),
     ("correlation: 0.2", "correlation: -1.5", 7, "correlation", r"-1 < r < 1, got -1.5"),
+    # the exact statistics' series in r would need more than 200,000 terms (a crash before)
+    ("correlation: 0.2", "correlation: 0.9999", 7, "correlation", r"\|r\| <= 0.9998: .* series in r .*got 0.9999"),
     ("correlation: 0.2", "correlation: high", 7, "correlation", r"expected a number, got 'high'"),
     ("noise_floor: -100 dB", "noise_floor: 3 dB", 6, "noise_floor", r"in dBFS must be 0 dB or below, got 3 dB"),
     ("noise_floor: -100 dB", "noise_floor: [-80 dB, 5 dB]", 6, "noise_floor[1]", r"0 dB or below, got 5 dB"),

@@ -54,10 +54,19 @@ def _plain_number(v: object) -> float:
     return _in_float_range(x, x, v)
 
 
+#: the largest |r| of a spec: the real quantiser's exact statistics sum a series in the
+#: per-sample correlation rho whose terms fall as rho^n / n, to 1e-17; at |rho| = 0.9998
+#: that takes about 137,000 terms, and beyond 0.99986 more than the 200,000 it allows
+MAX_CORRELATION = 0.9998
+
+
 def _correlation(v: object) -> float:
     x = _plain_number(v)
     if not -1.0 < x < 1.0:
         raise UnitError(f"must satisfy -1 < r < 1, got {v}")
+    if abs(x) > MAX_CORRELATION:
+        raise UnitError(f"must satisfy |r| <= {MAX_CORRELATION:g}: the real quantiser's exact statistics are a "
+                        f"series in r that would need more than 200,000 terms beyond it, got {v}")
     return x
 
 

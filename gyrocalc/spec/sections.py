@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, fields
 
 from ..units import Level, format_quantity, parse_level
 from .fields import (
+    MAX_CORRELATION,
     KeyedValueError,
     NOISE_REFERENCES,
     _NUMBER,
@@ -325,7 +326,8 @@ class Spec:
         ]})
     noise_reference: str = _f(_noise_reference, default="full_scale",
                               schema={"type": "string", "enum": list(NOISE_REFERENCES)})
-    correlation: float = _f(_correlation, schema={"type": "number", "exclusiveMinimum": -1, "exclusiveMaximum": 1})
+    correlation: float = _f(_correlation, schema={"type": "number", "minimum": -MAX_CORRELATION,
+                                                  "maximum": MAX_CORRELATION})
     channel_noise_ratio: float = _f(_noise_ratio, "s2/s1", default=1.0,
                                     schema={"type": "number", "exclusiveMinimum": 0})
     adc: Adc = _section(Adc)
