@@ -354,7 +354,10 @@ def _columns(point, cl: _Classical, ex: dict) -> dict:
     """The output columns of :func:`budget` from the classical budget and the exact search."""
     # the real quantiser may miss the target at any resolution (a clipping read-out)
     feasible = cl.feasible & np.isfinite(ex["bits"])
-    return {**_angle_columns(point, cl, ex, feasible), **_converter_columns(point, cl, ex, feasible)}
+    from .levers import lever_columns
+
+    return {**_angle_columns(point, cl, ex, feasible), **_converter_columns(point, cl, ex, feasible),
+            **lever_columns(point, cl.feasible, feasible, clip_sigmas=CLIP_SIGMAS)}
 
 
 def _angle_columns(point, cl: _Classical, ex: dict, feasible) -> dict:
@@ -365,10 +368,11 @@ def _angle_columns(point, cl: _Classical, ex: dict, feasible) -> dict:
     q = 2.0 * fs / np.exp2(bits - loss) * np.sqrt(g_n / 12.0)
     achieved = ex["achieved"]
     ref = ch.reference_v
-    limit_db = _db(cl.allowed / ref)
     with np.errstate(invalid="ignore"):
         limit_adc_db = _db(np.sqrt(np.maximum(cl.budget * cl.budget - cl.fixed2, 0.0) / lam_r) / ref)
-    required_db = np.where(feasible, _db(ex["n_max"] / ref), np.where(cl.feasible_fe, limit_adc_db, limit_db))
+    # where infeasible: the floor that leaves room for this ADC's own noise (none where it alone fills the
+    # budget, nor where the noise is not what misses: gyrocalc.levers)
+    required_db = np.where(feasible, _db(ex["n_max"] / ref), np.where(cl.feasible, np.nan, limit_adc_db))
     sens = ex["n_max"] / ch.gain
     dens_bw = np.where(np.isfinite(sa.density_bandwidth_hz), sa.density_bandwidth_hz, sa.bandwidth_hz)
     a_needed = np.where(ch.reference_scales_with_amplitude, np.nan,
@@ -463,6 +467,15 @@ CASE_KEYS = (
     "adc_noise_allowed_v",
     "adc_snr_required_db",
     "adc_noise_density_allowed_db",
+    # why an infeasible point is, and what would make it feasible (gyrocalc.levers)
+    "limited_by",
+    "lever_noise_floor_db",
+    "lever_noise_density_v_per_sqrt_hz",
+    "lever_adc_snr_db",
+    "lever_adc_noise_density_db",
+    "lever_amplitude_min_v",
+    "lever_full_scale_v",
+    "lever_gain",
 )
 
 # keys that are meaningless where the case is infeasible
@@ -476,6 +489,8 @@ INT_KEYS = {"adc_bits", "adc_bits_classical", "adc_bits_with_dither", "adc_bits_
 
 def _scalar(key, value, feasible):
     v = value.item() if isinstance(value, np.ndarray) else value
+    if isinstance(v, str):
+        return str(v) or None
     if key in _NEEDS_BITS and not feasible:
         return None
     if key in ("feasible", "dithered"):
@@ -604,6 +619,14 @@ class Case:
     adc_noise_allowed_v: float | None = None
     adc_snr_required_db: float | None = None
     adc_noise_density_allowed_db: float | None = None
+    limited_by: str | None = None
+    lever_noise_floor_db: float | None = None
+    lever_noise_density_v_per_sqrt_hz: float | None = None
+    lever_adc_snr_db: float | None = None
+    lever_adc_noise_density_db: float | None = None
+    lever_amplitude_min_v: float | None = None
+    lever_full_scale_v: float | None = None
+    lever_gain: float | None = None
     achieved_angle_noise_density_rad_per_sqrt_hz: float | None = None
     achieved_angle_white_noise_rad: float | None = None
     achieved_allan_deviation_rad_per_s: float | None = None

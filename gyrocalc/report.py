@@ -238,18 +238,22 @@ def _column_widths(t, console, opts) -> tuple[list[int], list[int]]:
     return need, full
 
 
-def floor_needed(case, ref: str) -> str:
-    """What an infeasible case needs of the noise floor, in words.
+def floor_needed(case, ref: str, density: bool = False) -> str:
+    """Why an infeasible case is and what makes it feasible, in words (:func:`gyrocalc.levers.why`).
 
-    ``noise_floor_required_db`` is None where no floor would do: the ADC's own noise
-    (its SNR, noise density or noise voltage) alone exceeds the allowed noise, and the
-    SNR that an ADC would need there says by how much.
+    ``ref`` is the noise reference's label and ``density`` whether the spec gives the
+    front end as a density (the lever is then a density). A case without the lever
+    columns (``--method exact``'s own verdict) says what the exact statistics need.
     """
+    from .levers import Terms, why
+
+    text = why(case, Terms(ref, density))
+    if text is not None:
+        return text
     if case.noise_floor_required_db is not None:
-        return f"needs a floor below {_n(case.noise_floor_required_db, '.1f')} {ref}"
-    snr = case.adc_snr_required_db
-    return ("no floor meets the target: the ADC's own noise alone exceeds the allowed noise"
-            + (f" (it needs an SNR of at least {snr:.1f} dBFS)" if snr is not None else ""))
+        return (f"the exact statistics need the noise floor below {_n(case.noise_floor_required_db, '.1f')} {ref} "
+                "with an ideal ADC")
+    return "the exact statistics miss the target at this floor"
 
 
 def solution_table(sol, console) -> None:
@@ -313,6 +317,8 @@ class _SolutionView:
 
 def _summary_lines(sol, view) -> list[str]:
     """The lines above a solution's table: the answer, the target, the worst case, the limits."""
+    from .levers import floor_limit_text, noiseless_text
+
     req, ang, ref = view.req, view.ang, view.ref
     lines = [
         f"[bold]target[/] {ang(req.target_angle_error_rad)} ({req.target_level})"
@@ -321,12 +327,10 @@ def _summary_lines(sol, view) -> list[str]:
         f"[bold]worst case[/] A_min = {format_quantity(req.worst_case_amplitude_v, 'V')} at "
         f"α = {math.degrees(req.worst_case_angle_rad):.0f} deg;  ADC ±{format_quantity(req.full_scale_v, 'V')}",
         f"[bold]allowed noise[/] {format_quantity(req.allowed_noise_v, 'V')} rms per channel at the ADC",
-        (f"[bold]noise-floor limit[/] {req.noise_floor_limit_db:.1f} {ref}: no ADC meets the target above it"
-         if req.noise_floor_limit_db is not None and math.isfinite(req.noise_floor_limit_db) else
-         "[bold]noise-floor limit[/] none: the allowed noise is beyond the float range relative to the reference"),
+        f"[bold]noise-floor limit[/] {floor_limit_text(req, ref)}",
         (f"[bold]noiseless front end[/] needs {req.adc_bits_noiseless_front_end} bits"
          if req.adc_bits_noiseless_front_end is not None else
-         "[bold]noiseless front end[/] no finite number of bits meets the target"),
+         f"[bold]noiseless front end[/] no resolution meets the target: {noiseless_text(req)}"),
     ]
     lines[1:1] = _chain_lines(req, ang)
     if sol.method == "exact":
@@ -397,7 +401,7 @@ def _cases_table(sol, view):
             if c.adc_bits_with_dither is not None:
                 notes.dithers.append((nf, c))
         else:
-            notes.fixes.append(_fix_text(c, nf, view, sol.amplitude_max_v))
+            notes.fixes.append(_fix_text(c, nf, view))
             cells = _infeasible_cells(c, nf, view)
         t.add_row(*cells)
     return t, notes
@@ -441,14 +445,9 @@ def _infeasible_cells(c, nf, view) -> list[str]:
     return cells
 
 
-def _fix_text(c, nf, view, amp_max) -> str:
-    """What the infeasible case ``c`` needs: a lower floor or a larger A_min (``amp_max``: A_max [V])."""
-    fix = f"{nf} {view.ref}: {floor_needed(c, view.ref)}"
-    if c.amplitude_min_required_v is not None and c.noise_floor_required_db is not None:
-        fix += f" or A_min above {format_quantity(c.amplitude_min_required_v, 'V')}"
-        if c.amplitude_min_required_v > amp_max:
-            fix += " (more than A_max)"
-    return fix
+def _fix_text(c, nf, view) -> str:
+    """Why the infeasible case ``c`` is, and its levers (:func:`floor_needed`), at floor text ``nf``."""
+    return f"{nf} {view.ref}: {floor_needed(c, view.ref, view.req.noise_density_input_v_per_sqrt_hz is not None)}"
 
 
 def _print_case_notes(sol, console, view, notes) -> None:
@@ -705,6 +704,8 @@ def simulate_table(data: dict, console) -> None:
 
 def _sweep_cell(name: str, x) -> str:
     """A sweep table cell, its unit from the column's suffix; a dash where there is none."""
+    if name == "limited_by":
+        return x or ""
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—" if name != "adc_bits" else "[red]✗[/]"
     if name == "adc_bits":
@@ -729,8 +730,8 @@ def sweep_table(columns: dict, console) -> None:
         _col(t, name)
     for row in zip(*columns.values()):
         t.add_row(*(_sweep_cell(name, x) for name, x in zip(columns, row)))
-    # narrow terminals: the achieved error, then the margin (never a swept input)
-    _print_table(t, console, drop=[c for c in ("achieved_angle_error_rad", "margin_db") if c in columns])
+    # narrow terminals: the achieved error, then the margin, then what limits (never a swept input)
+    _print_table(t, console, drop=[c for c in ("achieved_angle_error_rad", "margin_db", "limited_by") if c in columns])
 
 
 def _fmt_value(value: float, unit: str) -> str:

@@ -32,9 +32,10 @@ def solve_warnings(sol) -> list[str]:
     out = []
     bits = sol.requirements.adc_bits_noiseless_front_end
     if bits is None:
-        out.append("no finite number of bits meets the target: the allowed noise is beyond the float range "
-                   "against the full scale; raise amplitude.min or the gain, lower the full scale, or relax "
-                   "the target")
+        from .levers import noiseless_text
+
+        out.append("no resolution meets the target, even with a noiseless front end: "
+                   + noiseless_text(sol.requirements, advice=True))
     elif bits > MAX_ADC_BITS:
         out.append(f"even a noiseless front end needs {bits} bits, more than any ADC (> {MAX_ADC_BITS}): "
                    "raise amplitude.min or the gain, lower the full scale, or relax the target")

@@ -243,7 +243,8 @@ def _bits_and_floor(spec, adc_bits, floor_given: bool):
             from .report import floor_needed
 
             where = f"at {nf:g} dB" if floor_given else "at any of the spec's noise floors"
-            raise SpecError(f"the target is not reachable {where}: {floor_needed(cases[0], 'dB')}; "
+            raise SpecError(f"the target is not reachable {where}: "
+                            f"{floor_needed(cases[0], 'dB', spec.front_end.noise_density is not None)}; "
                             "give --adc-bits to simulate anyway", file="--adc-bits")
         nf, adc_bits = case.noise_floor_db, case.adc_bits
     return nf, adc_bits

@@ -43,6 +43,7 @@ import numpy as np
 
 from .budget import CASE_KEYS, spec_budget
 from .errors import SpecError, UnitError
+from .levers import CAUSES
 from .spec import (KeyedValueError, SourceMap, Spec, apply_overrides, key_check, load_document, parse_range,
                    plain_data, range_count, validate_spec)
 from .spec.fields import _did_you_mean
@@ -121,6 +122,8 @@ _NOT_SWEEPABLE = ("target.level", "target.angle", "noise_reference")
 _INT_COLUMNS = {"adc_bits", "adc_bits_classical", "adc_bits_with_dither", "adc_bits_noiseless_front_end",
                 "sensor_mode_number", "adc_samples_per_estimate"}
 _BOOL_COLUMNS = {"feasible", "dithered"}
+#: text columns: a name (gyrocalc.levers.CAUSES) or none (an empty CSV cell, JSON null)
+_TEXT_COLUMNS = {"limited_by": max(len(c) for c in CAUSES)}
 
 
 @dataclass(frozen=True)
@@ -764,8 +767,22 @@ def _fill_const(out: np.ndarray, text: str) -> None:
     out[:] = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
 
 
+def _fill_text(out: np.ndarray, col, null: str) -> None:
+    """A text column's cells: the name, quoted in JSON (``null`` given), or ``null`` where empty."""
+    n = out.shape[0]
+    v = np.broadcast_to(np.asarray(col, dtype=str), (n,))
+    quote = null == "null"
+    for name in np.unique(v):                 # a handful of names: one vectorised fill each
+        text = (f'"{name}"' if quote else str(name)) if name else null
+        if text:
+            out[v == name, :len(text)] = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+
+
 def _fill_cell(out: np.ndarray, name: str, col, null: str) -> None:
     n = out.shape[0]
+    if name in _TEXT_COLUMNS:
+        _fill_text(out, col, null)
+        return
     if name in _BOOL_COLUMNS:  # True/1.0, False/0.0, or NaN (no answer: null)
         v = np.broadcast_to(np.asarray(col, dtype=float), (n,))
         out[v == 1, :4] = np.frombuffer(b"true", dtype=np.uint8)
@@ -808,7 +825,8 @@ def format_chunk(cols: dict, columns, fmt: str = "csv") -> str:
         else:
             sep = ("{" if i == 0 else ", ") + f'"{name}": '
             layout.append(("const", len(sep), sep))
-        layout.append(("cell", 5 if name in _BOOL_COLUMNS else _G_WIDTH, name))
+        cell = 5 if name in _BOOL_COLUMNS else _TEXT_COLUMNS[name] + 2 if name in _TEXT_COLUMNS else _G_WIDTH
+        layout.append(("cell", cell, name))
     end = "\n" if fmt == "csv" else "}\n"
     layout.append(("const", len(end), end))
     width = sum(w for _, w, _ in layout)

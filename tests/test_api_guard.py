@@ -5,6 +5,7 @@ file taking the design's noise as `check` does."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -160,8 +161,8 @@ def test_simulate_on_an_adc_limited_spec_is_a_one_line_error(tmp_path, fmt):
     assert "Traceback" not in res.stderr and res.stdout == ""
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1
-    assert "the ADC's own noise alone exceeds the allowed noise" in lines[0]
-    assert "it needs an SNR of at least" in lines[0] and "give --adc-bits" in lines[0]
+    assert "limited by the ADC's own noise (alone beyond the allowed noise: no noise floor helps)" in lines[0]
+    assert "an ADC SNR (full-scale sine) of at least" in lines[0] and "give --adc-bits" in lines[0]
 
 
 def test_solve_says_what_an_adc_limited_case_needs(tmp_path):
@@ -173,9 +174,12 @@ def test_solve_says_what_an_adc_limited_case_needs(tmp_path):
     assert case.adc_snr_required_db > 70.0
     res = run("solve", str(spec))
     assert res.returncode == 0, res.stderr
-    assert "needs a floor below —" not in res.stdout
-    assert (f"no floor meets the target: the ADC's own noise alone exceeds the allowed noise (it needs an SNR "
-            f"of at least {case.adc_snr_required_db:.1f} dBFS)") in res.stdout
+    assert "floor below" not in res.stdout
+    # the SNR that makes it feasible beside the front end's noise, rounded up
+    snr = math.ceil(case.adc_snr_required_db * 10) / 10
+    assert case.lever_adc_snr_db == pytest.approx(case.adc_snr_required_db, rel=1e-12)
+    assert (f"limited by the ADC's own noise (alone beyond the allowed noise: no noise floor helps): feasible with "
+            f"an ADC SNR (full-scale sine) of at least {snr:.1f} dBFS") in res.stdout
 
 
 # ---------------------------------------------------------------------------------------

@@ -193,7 +193,7 @@ class _SweepRows:
 
 
 def _sweep_table_columns(sw) -> list:
-    """The table's columns: the swept inputs, then the answer (bits, sensitivity, margin, achieved)."""
+    """The table's columns: the swept inputs, then the answer (bits, sensitivity, margin, achieved, what limits)."""
     inputs = [a.column for a in sw.axes]
-    return inputs + [c for c in ("adc_bits", "sensitivity_v", "margin_db", "achieved_angle_error_rad")
+    return inputs + [c for c in ("adc_bits", "sensitivity_v", "margin_db", "achieved_angle_error_rad", "limited_by")
                      if c not in inputs]
