@@ -572,11 +572,44 @@ def _angle_check(spec: Spec, design: Design, fw: _Forward) -> CheckResult:
     req = f"target {format_angle(target)}" + (f" less {design.margin:g} dB margin = {format_angle(limit)}"
                                               if design.margin else "")
     ok = achieved <= limit
+    if not ok:   # which contributor binds, and what makes the design pass (gyrocalc.levers)
+        why = _why_missed(spec, design, fw, limit / k, noise_part, units)
+        how += f"; {why}" if why else ""
     return CheckResult(
         "angle_error", ok, achieved, limit, _ratio_db(limit, achieved), "rad",
         f"worst-case error {format_angle(achieved)} ({spec.target.level.text}) over every angle and A_min..A_max = "
         f"{format_quantity(spec.amplitude.min, 'V')}..{format_quantity(spec.amplitude.max, 'V')} "
         f"{'<=' if ok else '>'} {req}{how}")
+
+
+def _why_missed(spec: Spec, design: Design, fw: _Forward, sigma: float, noise_part: float, units) -> str | None:
+    """The binding contributor of a design that misses its 1-sigma limit ``sigma`` [rad], and its lever.
+
+    Where the noise meets it, the systematic terms bind (within the target less the noise's
+    worst case they pass); else the budget at the design's noise, against what the terms
+    leave of the target, names the contributor and the value (:func:`gyrocalc.levers.design_lever`).
+    """
+    from dataclasses import replace
+
+    from .budget import budget
+    from .contributors import combined_error
+    from .levers import Terms, design_lever, systematics_lever
+    from .point import resolve
+    from .report import DB_LABEL
+
+    if units and noise_part <= sigma:
+        return systematics_lever(sigma - noise_part)
+    amps = spec.front_end.gain * np.geomspace(spec.amplitude.min, spec.amplitude.max, 9)
+    grid = np.arange(4096) * (2 * math.pi / 4096)
+    terms_worst = float(np.max(np.abs(combined_error(units, grid[None, :], amps[:, None])))) if units else 0.0
+    if terms_worst >= sigma:
+        return f"limited by the systematic terms: their worst case {format_angle(terms_worst)} alone fills the target"
+    with np.errstate(divide="ignore"):
+        point = resolve(spec, {"noise_floor": np.asarray(20.0 * np.log10(fw.noise_v / spec.reference_v))})
+    point = replace(point, target=replace(point.target, sigma_rad=np.asarray(sigma - terms_worst)))
+    row = {k: np.ravel(v)[0].item() for k, v in budget(point).items()}
+    density = design.noise_density is not None or (design.noise_floor is None and spec.front_end.noise_density is not None)
+    return design_lever(row, design.adc_bits, Terms(DB_LABEL[spec.noise_reference], density))
 
 
 def _with_terms(spec: Spec, fw: _Forward, units) -> tuple:

@@ -375,3 +375,48 @@ def noiseless_text(req, advice: bool = False) -> str:
 #: a full scale this far above the allowed noise [dB] has a resolution beyond the floats
 #: (2^1024 is 6165 dB; the bits' count overflows before it)
 _FLOAT_DB = 6000.0
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def design_lever(row: dict, bits: int, terms: Terms) -> str | None:
+    """Why a chosen design misses its target, from the budget at the design's noise (``check``).
+
+    Parameters
+    ----------
+    row : dict
+        One point of :func:`gyrocalc.budget.budget`'s columns (scalars) at the design's
+        analog noise, with the target the noise must meet.
+    bits : int
+        The design's resolution. [bit]
+    terms : Terms
+        How the spec states the levers.
+
+    Returns
+    -------
+    str or None
+        :func:`why` where no resolution would do; the resolution that would, where the
+        design has too few bits; the floor that dithers its bits, where the noise is too
+        low for them; None where the budget finds nothing to change.
+    """
+    if not row["feasible"]:
+        return why(row, terms)
+    need = int(row["adc_bits"])
+    if need > bits:
+        return f"limited by the quantisation: feasible with at least {_plural(need, 'bit')}"
+    lowest = row.get("noise_floor_lowest_db")
+    if need == bits and lowest is not None and math.isfinite(lowest) and row["noise_floor_db"] < lowest:
+        return (f"limited by the quantisation (the noise does not dither the {_plural(bits, 'bit')}): feasible with "
+                f"the noise floor above {_db_out(lowest, True)} {terms.ref}")
+    return None
+
+
+def systematics_lever(room_rad: float) -> str:
+    """Why a design misses whose noise meets the target: its systematic terms, within ``room_rad``
+    (the target less the noise's worst case: their worst cases add at most linearly) it passes. [rad]"""
+    from .units import format_angle
+
+    return ("limited by the systematic terms: feasible with their worst case within "
+            f"{format_angle(round_out(room_rad, False))} beside the noise's")
