@@ -552,10 +552,11 @@ def test_unbelievable_results_warn():
     assert r.exit_code == 0
     bits = json.loads(r.stdout)["cases"][0]["adc_bits"]
     assert bits < 4 and f"{bits} bits is too few for the error model" in r.stderr
-    # no finite number of bits: said in words, not "None bits" and "-inf dBFS"
+    # no resolution: said in words with the ratio in dB, not "None bits" and "-inf dBFS"
     r = run("solve", BASELINE, "--set", "adc.full_scale=1e300", "--set", "amplitude.min=1e-300")
     assert r.exit_code == 0
-    assert "no finite number of bits meets the target" in r.stdout and "warning: no finite number" in r.stderr
+    assert "noiseless front end no resolution meets the target: the full scale is 12076 dB above" in r.stdout
+    assert "warning: no resolution meets the target, even with a noiseless front end" in r.stderr
     assert not re.search(r"\bNone\b|\binf\b|\bnan\b", r.stdout), r.stdout
 
 
