@@ -290,7 +290,10 @@ def why(case, terms: Terms) -> str | None:
     fs, gain = _get(case, "lever_full_scale_v"), _get(case, "lever_gain")
     fe = None
     if terms.density and dens is not None:
-        fe = f"a front-end noise density below {format_quantity(round_out(dens, False), 'V/√Hz')}"
+        # below 1 nV/sqrt(Hz) still in nV, a unit a spec takes
+        shown = (f"{round_out(dens * 1e9, False):.4g} nV/√Hz" if dens < 1e-9
+                 else format_quantity(round_out(dens, False), "V/√Hz"))
+        fe = f"a front-end noise density below {shown}"
     elif floor is not None:
         fe = f"the noise floor below {_db_out(floor, False)} {terms.ref}"
     adc = None

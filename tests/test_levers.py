@@ -196,6 +196,7 @@ def test_front_end_and_adc_each_alone_need_both():
     text = why(c, Terms("dBFS", density=True))
     assert "each alone beyond the allowed noise" in text and " together with an ADC SNR" in text
     dens = round_out(c.lever_noise_density_v_per_sqrt_hz, False)
+    assert f"a front-end noise density below {dens * 1e9:.4g} nV/√Hz together" in text   # 0.4334: in nV
     snr = math.ceil(c.lever_adc_snr_db * 10) / 10
     assert _case(HRG, target__angle_error="0.1 arcsec", front_end__noise_density=f"{dens * 1e9:.4g} nV/sqrt(Hz)",
                  adc__snr=f"{snr:.1f} dB").feasible
