@@ -8,11 +8,17 @@ __all__ = ["ExitStatus", "GyrocalcError", "UnitError", "SpecError", "InputTypeEr
 
 
 class ExitStatus(IntEnum):
-    """Process exit codes (0 ok, 1 a check failed, 2 bad input; 129 and 143: SIGHUP and SIGTERM, cleaned up; 130 interrupted)."""
+    """Process exit codes (0 ok, 1 a check failed, 2 bad input, 3 an internal error; 129 and 143: SIGHUP and SIGTERM, cleaned up; 130 interrupted).
+
+    1 is the design's verdict only (``check`` fails, ``simulate`` misses, ``solve
+    --fail-if-infeasible`` has an infeasible point), never a failure of the tool.
+    """
 
     OK = 0
     CHECK_FAILED = 1
     BAD_INPUT = 2
+    #: an exception that is not one of the handled failures: a bug in gyrocalc
+    INTERNAL = 3
     INTERRUPTED = 130
     #: 128 + the signal's number, as a shell reports a process killed by it
     HANGUP = 129

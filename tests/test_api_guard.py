@@ -192,8 +192,8 @@ def _density_design(tmp_path) -> Path:
     return path
 
 
-class _Captured(Exception):
-    pass
+class _Captured(BaseException):
+    """Ends the command where it is raised (an Exception would be an internal error, exit 3)."""
 
 
 @pytest.mark.parametrize("which", ["design-pass", "density"])
@@ -230,8 +230,8 @@ def test_simulate_reports_the_design_noise_and_its_level(tmp_path):
     path = _density_design(tmp_path)
     report = gyrocalc.check(path)
     res = run("simulate", str(path), "--trials", "20", "--angles", "4", "--adc-bits", "10", "--format", "json")
-    assert res.returncode == 0, res.stderr
     data = json.loads(res.stdout)
+    assert data["verdict"] == "misses" and res.returncode == 1, res.stderr  # 10 bits miss: the verdict's exit 1
     assert data["noise_v"] == pytest.approx(report.noise_v, rel=1e-12)
     # 20 uV against the 2.5 V full scale: -101.9 dBFS, as check evaluates the design
     assert data["noise_floor_db"] == pytest.approx(20 * np.log10(20e-6 / 2.5), abs=1e-9)

@@ -101,7 +101,7 @@ def test_simulate_cli_dithered_agrees():
     # 1/sqrt(2 * 14400) = 0.6 %, so 5 % is > 8 SE.
     r = run("simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--angles", "36",
             "--trials", "400", "--seed", "1", "--format", "json")
-    assert r.exit_code == 0, r.output
+    assert r.exit_code == 1, r.output  # the verdict "misses" (0.26 deg against 0.01 deg)
     d = json.loads(r.stdout)
     assert d["dithered"]
     for row in d["amplitudes"]:

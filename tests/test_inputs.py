@@ -263,8 +263,9 @@ SIM = ("--trials", "40", "--angles", "8")
 
 def sim_json(*args):
     r = run("simulate", *args, *SIM, "--format", "json")
-    assert r.exit_code == 0, r.stderr
-    return json.loads(r.stdout)
+    data = json.loads(r.stdout)
+    assert r.exit_code == (1 if data["verdict"] == "misses" else 0), r.stderr  # the verdict's exit status
+    return data
 
 
 @pytest.mark.slow

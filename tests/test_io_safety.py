@@ -201,7 +201,7 @@ DASH_COMMANDS = {
     "solve": (["solve", BASELINE, "--format", "json"], {"requirements", "cases"}),
     "error": (["error", "--u1", "0.3", "--u2", "1", "--sigma", "0.05", "--format", "json"], {"inputs"}),
     "simulate": (["simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--angles", "4",
-                  "--trials", "20", "--format", "json"], {"adc_bits", "verdict"}),
+                  "--trials", "20", "--target", "1 deg", "--format", "json"], {"adc_bits", "verdict"}),
     "sweep": (["sweep", SWEEP, *SMALL_SWEEP, "--format", "json"], None),
     "check": (["check", PASS, "--format", "json"], {"passed", "designs"}),
     "schema": (["schema"], {"$schema", "properties"}),

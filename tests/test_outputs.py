@@ -32,8 +32,9 @@ COMMANDS = {
     "solve": (["solve", BASELINE], {"requirements", "cases"}),
     "error": (["error", "--u1", "0.3", "--u2", "1", "--sigma", "0.05", "-r", "0.5", "--method", "exact"],
               {"inputs", "exact"}),
+    # (a target of 1 deg, which 12 bits at -70 dB meet: exit 0; the 0.01 deg of the spec, missed, is exit 1)
     "simulate": (["simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--angles", "8",
-                  "--trials", "50"], {"adc_bits", "amplitudes", "verdict"}),
+                  "--trials", "50", "--target", "1 deg"], {"adc_bits", "amplitudes", "verdict"}),
     "sweep": (["sweep", SWEEP, "--set", "sweep.noise_floor=[-100 dB, -110 dB]", "--set", "sweep.correlation=[0, 0.3]"], None),
     "check": (["check", PASS], {"passed", "designs"}),
     "schema": (["schema"], {"$schema", "properties"}),

@@ -35,7 +35,7 @@ def test_simulate_is_what_the_command_reports_and_drives_the_progress_callback()
     assert steps and steps[-1][0] == steps[-1][1]
     cli = CliRunner().invoke(main, ["simulate", BASELINE, "--adc-bits", "12", "--angles", "4", "--trials", "20",
                                     "--format", "json"], catch_exceptions=False)
-    assert cli.exit_code == 0, cli.output
+    assert cli.exit_code == (1 if res.verdict == "misses" else 0), cli.output
     assert json.loads(dumps(res.as_dict(), "json")) == json.loads(cli.stdout)
     assert list(res.as_dict()) == [f.name for f in dataclasses.fields(Simulation)]
     assert res.adc_bits == 12 and len(res.amplitudes) == 2 and res.verdict in ("meets", "misses", "inconclusive")

@@ -174,8 +174,8 @@ def test_simulate_injects_the_design_terms_and_predicts_them(tmp_path):
     p.write_text(yaml.safe_dump(d))
     r = CliRunner().invoke(main, ["simulate", str(p), "--trials", "3000", "--angles", "24", "--amplitudes", "2",
                                   "--format", "json"])
-    assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
+    assert r.exit_code == (1 if out["verdict"] == "misses" else 0), r.output  # the verdict's exit status
     assert out["systematics"] == ["gain_mismatch", "offset", "inl"]
     for row in out["amplitudes"]:
         # the systematic error dominates the noise here: the simulated RMS at the worst

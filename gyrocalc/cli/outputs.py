@@ -1,10 +1,13 @@
 """The command line's outputs: formats, ``-o`` files, the terminal, one-line errors and exit statuses.
 
 Exit status: 0 success or check passed (also when the reader of a pipe closed it early),
-1 a design check failed, 2 bad input or usage (or output that cannot be written),
-130 interrupted (Ctrl-C), 143 SIGTERM, 129 SIGHUP. Errors are one line on stderr (click's
-usage errors too), a long value in them cut to its first 60 and last 20 characters;
-``--traceback`` shows the Python traceback instead.
+1 the design's verdict only (a check failed, simulate's verdict "misses", or "inconclusive"
+with ``--strict``, an infeasible point with ``solve --fail-if-infeasible``), 2 bad input or
+usage (or output that cannot be written), 3 an internal error (any other exception: a bug,
+one line on stderr with the exception's type and text), 130 interrupted (Ctrl-C),
+143 SIGTERM, 129 SIGHUP. Errors are one line on stderr (click's usage errors too), a long
+value in them cut to its first 60 and last 20 characters; ``--traceback`` shows the Python
+traceback instead (an internal error's on stderr, still exit 3).
 
 Any terminal (see gyrocalc._terminal): what the stream's encoding cannot encode is
 written in ASCII (u, deg, <=, ->, OK, FAIL, sqrt, +/-); a closed stdout is exit 2 with
@@ -275,7 +278,8 @@ def write_rows(out, target, writer) -> None:
 # ---------------------------------------------------------------------------------------
 # running a command: one-line errors and exit statuses
 
-#: the exit status a command has decided before its output is written (check's verdict)
+#: the exit status a command has decided before its output is written (check's and
+#: simulate's verdicts, solve --fail-if-infeasible)
 RESULT = [ExitStatus.OK]
 
 
@@ -323,6 +327,8 @@ class Group(click.Group):
             code = self._run(argv, prog_name or "gyrocalc", complete_var, **extra)
         except _HANDLED as exc:
             code = _exit_status(exc, show_tb)
+        except Exception as exc:  # whatever else is a bug: exit 3, never 1 ("a check failed")
+            code = _internal_error(exc, show_tb)
         finally:
             _restore_signals(old_signals)
             sys.stdout, sys.stderr = old_streams
@@ -385,3 +391,24 @@ def _exit_status(exc, show_tb: bool) -> int:
         return 128 + exc.signum
     say(f"error: {exc}")  # a GyrocalcError
     return ExitStatus.BAD_INPUT
+
+
+def _internal_error(exc: Exception, show_tb: bool) -> int:
+    """An exception that is none of the handled failures: a bug in gyrocalc. One line on
+    stderr naming its type and text (``--traceback``: the traceback), exit status 3.
+
+    Any output file is left as it was: every file is written to a temporary file that
+    only a command that returns puts in place (gyrocalc._io.Outputs).
+    """
+    if show_tb:
+        import traceback
+
+        try:
+            traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+        except OSError:  # stderr is gone: the exit status says it
+            pass
+        return ExitStatus.INTERNAL
+    text = " ".join(str(exc).split())
+    say(f"internal error: {type(exc).__name__}{': ' + text if text else ''} "
+        "(a bug in gyrocalc; rerun with --traceback for the details)")
+    return ExitStatus.INTERNAL

@@ -10,7 +10,7 @@ import click
 from ..errors import ExitStatus
 from .inputs import load_spec_or_design, quantity
 from .options import FORMAT, OUTPUT, IntRange, query_options, set_option
-from .outputs import console, output_format, warn, write_result
+from .outputs import RESULT, console, output_format, warn, write_result
 
 #: a progress bar only for simulations of more than this many samples (and only on a terminal)
 _PROGRESS_MIN_SAMPLES = 5e6
@@ -32,7 +32,8 @@ _PROGRESS_MIN_SAMPLES = 5e6
 @click.option("--seed", type=IntRange(0, None), default=0, show_default=True)
 @FORMAT
 @OUTPUT
-def command(spec_file, overrides, noise_floor, fmt, output, **flags):
+@click.option("--strict", is_flag=True, help="Exit 1 on an inconclusive verdict too (else 0).")
+def command(spec_file, overrides, noise_floor, fmt, output, strict, **flags):
     """Simulate the read-out: carriers, noise, N-bit quantiser, coherent demodulation, atan2.
 
     Reports, per amplitude, the simulated RMS error at the worst angle (found by the
@@ -42,6 +43,9 @@ def command(spec_file, overrides, noise_floor, fmt, output, **flags):
     noise floor that meets the target. SPEC_FILE (`-`: standard input) may be a design
     file: its bits, noise and systematic terms are simulated; there --noise-floor,
     --noise-density, --gain and --full-scale set the design's keys.
+
+    Exit 0 when the verdict is "meets", 1 when it "misses"; "inconclusive" (within two
+    standard errors of the target) exits 0, or 1 with --strict.
     """
     from ..simulation import SimulateOptions, simulate
 
@@ -55,10 +59,20 @@ def command(spec_file, overrides, noise_floor, fmt, output, **flags):
     data = simulate(spec, design, options, source=source, where=where, progress=_progress_bar).as_dict()
     from ..report import simulate_rows, simulate_table
 
+    # the verdict's status, known before the output is written (a closed pipe keeps it)
+    RESULT[0] = status = verdict_status(data["verdict"], strict)
     write_result(fmt, output, table=lambda console: simulate_table(data, console), data=data,
                  csv=lambda: simulate_rows(data))
     warn(data["warnings"])
-    return ExitStatus.OK
+    return status
+
+
+def verdict_status(verdict: str, strict: bool = False) -> ExitStatus:
+    """The exit status of a simulation's verdict: 0 ``meets``, 1 ``misses``; ``inconclusive``
+    0, or 1 when ``strict``."""
+    if verdict == "meets" or (verdict == "inconclusive" and not strict):
+        return ExitStatus.OK
+    return ExitStatus.CHECK_FAILED
 
 
 @contextmanager

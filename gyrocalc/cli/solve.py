@@ -7,7 +7,7 @@ import click
 from ..errors import ExitStatus
 from .inputs import load
 from .options import FORMAT, OUTPUT, query_options, set_option
-from .outputs import output_format, warn, write_result
+from .outputs import RESULT, output_format, warn, write_result
 
 
 @click.command("solve")
@@ -18,7 +18,9 @@ from .outputs import output_format, warn, write_result
               help="Invert the linear model (13) or the exact statistics (3), (4).")
 @FORMAT
 @OUTPUT
-def command(spec_file, overrides, method, fmt, output, **flags):
+@click.option("--fail-if-infeasible", is_flag=True,
+              help="Exit 1 when any noise floor is infeasible (the output is written in full first).")
+def command(spec_file, overrides, method, fmt, output, fail_if_infeasible, **flags):
     """From an angle target to ADC bits and input-stage sensitivity.
 
     SPEC_FILE is a YAML spec (see `gyrocalc schema`; `-` reads it from standard input);
@@ -35,13 +37,16 @@ def command(spec_file, overrides, method, fmt, output, **flags):
     from ..report import solution_table
 
     data = sol.as_dict()
+    # the status, known before the output is written (a closed pipe keeps it)
+    RESULT[0] = status = (ExitStatus.CHECK_FAILED if fail_if_infeasible and not all(c.feasible for c in sol.cases)
+                          else ExitStatus.OK)
     write_result(fmt, output, table=lambda console: solution_table(sol, console), data=data,
                  csv=lambda: (data["cases"], CASE_KEYS))
     warn(sol.warnings)
     from ..sanity import solve_warnings
 
     warn(solve_warnings(sol))
-    return ExitStatus.OK
+    return status
 
 
 def _notes(source: str, blocks: dict) -> None:
