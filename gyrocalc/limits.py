@@ -37,8 +37,14 @@ __all__ = [
     "MAX_SINE_SCHEMES",
     "check_sine_schemes",
     "check_exact_floors",
+    "SIM_ANGLES",
+    "SIM_TRIALS",
+    "SIM_MIN_ANGLES",
+    "SIM_MIN_TRIALS",
     "check_simulation",
     "check_trials",
+    "fit_simulation",
+    "simulation_points",
 ]
 
 #: a spec file is a few hundred bytes; 4 MiB holds a sweep list of ~200,000 values.
@@ -126,8 +132,25 @@ def check_trials(flag: str, trials: int | None) -> None:
 
 
 def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
-                     knobs: str = "--amplitudes x --angles", where=None) -> None:
-    """Refuse a simulation beyond the limits, naming the limit and the knobs.
+                     knobs: str = "--amplitudes x --angles", where=None, amplitudes: int | None = None) -> None:
+    """Refuse a simulation beyond the limits, naming the limit, the knobs and the largest
+    counts that fit.
+
+    Parameters
+    ----------
+    points : int
+        Grid points simulated (:func:`simulation_points`). [-]
+    trials : int
+        Estimates per point. [-]
+    samples_per_estimate : int
+        Samples M per estimate. [-]
+    knobs : str
+        The options that make ``points``, as the error names them.
+    where : SourceMap, optional
+        Where the spec's keys came from, to locate M.
+    amplitudes : int, optional
+        The amplitudes simulated: with it, the error also names the largest ``--angles``
+        that fits at these trials.
 
     Raises
     ------
@@ -147,10 +170,118 @@ def check_simulation(*, points: int, trials: int, samples_per_estimate: int,
                         f"(MAX_SIM_POINTS); lower {knobs}", file="command line")
     total = points * trials * samples_per_estimate
     if total > MAX_SIM_SAMPLES:
+        fits = []
+        if (most := _largest_trials(points, samples_per_estimate)) >= 2:
+            fits.append(f"--trials {most:,}")
+        if amplitudes is not None and (most := _largest_angles(amplitudes, trials, samples_per_estimate)) >= 1:
+            fits.append(f"--angles {most:,}")
+        largest = f" (the largest that fit: {' or '.join(fits)})" if fits else ""
         raise SpecError(f"{total:.3g} samples per channel ({knobs} x --trials x adc.samples_per_estimate: "
                         f"{points:,} points x {trials:,} x {samples_per_estimate:,}), more than the limit of "
-                        f"{MAX_SIM_SAMPLES:.3g} (MAX_SIM_SAMPLES, about a minute and a half); lower one of them",
-                        file="command line")
+                        f"{MAX_SIM_SAMPLES:.3g} (MAX_SIM_SAMPLES, about a minute and a half); lower one of them"
+                        f"{largest}", file="command line")
+
+
+#: simulate's default counts of uniform angles and of trials, where they fit MAX_SIM_SAMPLES
+SIM_ANGLES, SIM_TRIALS = 360, 2000
+
+#: the least counts simulate lowers its defaults to: 36 angles (10 degrees apart, enough for
+#: the columns over the angles; the verdict is at the searched worst angles, whatever the
+#: uniform ones), 400 trials (the simulated RMS's standard error 1/sqrt(2 trials) = 3.5 %
+#: of it, against 1.6 % at 2000)
+SIM_MIN_ANGLES, SIM_MIN_TRIALS = 36, 400
+
+
+def simulation_points(amplitudes: int, angles: int) -> int:
+    """Grid points simulated: each amplitude at the uniform angles and at the worst angles
+    searched (at A_min and A_max: two, one when there is one amplitude). [-]
+
+    Parameters
+    ----------
+    amplitudes : int
+        Amplitudes simulated (1 when A_min = A_max). [-]
+    angles : int
+        Uniform angles. [-]
+    """
+    return amplitudes * (angles + min(amplitudes, 2))
+
+
+def _largest_trials(points: int, samples_per_estimate: int) -> int:
+    """The most trials whose samples, ``points x trials x M``, stay within MAX_SIM_SAMPLES. [-]"""
+    return MAX_SIM_SAMPLES // (points * samples_per_estimate)
+
+
+def _largest_angles(amplitudes: int, trials: int, samples_per_estimate: int) -> int:
+    """The most uniform angles that fit MAX_SIM_SAMPLES and MAX_SIM_POINTS at ``trials``
+    (0 or less: none). [-]"""
+    points = min(MAX_SIM_SAMPLES // (trials * samples_per_estimate), MAX_SIM_POINTS)
+    return points // amplitudes - min(amplitudes, 2)
+
+
+def fit_simulation(*, amplitudes: int, samples_per_estimate: int, angles: int | None = None,
+                   trials: int | None = None) -> tuple[int, int]:
+    """The uniform angles and the trials of a simulation: those given, and for those not
+    given the defaults lowered to fit :data:`MAX_SIM_SAMPLES`.
+
+    The rule: the defaults (:data:`SIM_ANGLES`, :data:`SIM_TRIALS`) where they fit; else
+    the angles are lowered first, to the most that fit, down to :data:`SIM_MIN_ANGLES`
+    (the verdict is at the searched worst angles, which the uniform ones do not move),
+    then the trials, to the most that fit, down to :data:`SIM_MIN_TRIALS` (they set the
+    verdict's standard error). A count given is kept (:func:`check_simulation` refuses
+    it if it does not fit); where a count not given would have to go below its floor,
+    the simulation is refused.
+
+    Parameters
+    ----------
+    amplitudes : int
+        Amplitudes simulated (1 when A_min = A_max). [-]
+    samples_per_estimate : int
+        Samples M per estimate (at most :data:`MAX_SIM_SAMPLES_PER_ESTIMATE`). [-]
+    angles, trials : int, optional
+        The counts given (``--angles``, ``--trials``); None: to be chosen. [-]
+
+    Returns
+    -------
+    (angles, trials) : tuple of int
+
+    Raises
+    ------
+    SpecError
+        Where a count to be chosen would fall below its floor, naming the limit and the
+        largest counts that fit.
+    """
+    m, n = samples_per_estimate, amplitudes
+    if (angles is not None and trials is not None) or m > MAX_SIM_SAMPLES_PER_ESTIMATE or \
+            (angles is not None and simulation_points(n, angles) > MAX_SIM_POINTS):
+        # given, or refused whatever the other count (check_simulation names the limit)
+        return angles or SIM_ANGLES, trials or SIM_TRIALS
+    if trials is not None:  # the angles to choose
+        a = min(SIM_ANGLES, _largest_angles(n, trials, m))
+        if a >= SIM_MIN_ANGLES:
+            return a, trials
+        most = _largest_trials(simulation_points(n, SIM_MIN_ANGLES), m)
+        fits = ([f"--trials {most:,} or fewer"] if most >= 2 else []) + \
+            ([f"--angles {a:,} or fewer"] if a >= 1 else [])
+        raise SpecError(f"--trials {trials:,} leaves room for fewer than {SIM_MIN_ANGLES} angles at M = {m:,} "
+                        f"samples per estimate and {n} amplitude{'s' if n > 1 else ''} (the limit of "
+                        f"{MAX_SIM_SAMPLES:.3g} samples, MAX_SIM_SAMPLES); give "
+                        + (" or ".join(fits) if fits else "fewer --amplitudes"), file="command line", value=trials)
+    given = angles is not None  # the trials to choose (and the angles too when not given)
+    if not given:
+        a = min(SIM_ANGLES, _largest_angles(n, SIM_TRIALS, m))
+        if a >= SIM_MIN_ANGLES:
+            return a, SIM_TRIALS
+        angles = SIM_MIN_ANGLES
+    most = _largest_trials(simulation_points(n, angles), m)
+    if most >= SIM_MIN_TRIALS:
+        return angles, min(SIM_TRIALS, most)
+    counts = f"--angles {angles:,} leaves" if given else f"{SIM_MIN_ANGLES} angles leave"
+    raise SpecError(f"at M = {m:,} samples per estimate and {n} amplitude{'s' if n > 1 else ''}, {counts} "
+                    f"room for fewer than {SIM_MIN_TRIALS} trials (the limit of {MAX_SIM_SAMPLES:.3g} samples, "
+                    "MAX_SIM_SAMPLES); "
+                    + (f"give --trials {most:,} or fewer (a larger standard error)" if most >= 2 else
+                       "give fewer --amplitudes" + (" or --angles" if given else "")),
+                    file="command line", value=m)
 
 
 #: distinct sine-demodulation schemes (samples per estimate, f0/f_s, carrier phase) whose

@@ -21,7 +21,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["SimulateOptions", "Simulation", "simulate"]
+__all__ = ["SimulateOptions", "Simulation", "simulate", "fit_counts", "counts_note"]
 
 
 @dataclass(frozen=True)
@@ -36,21 +36,23 @@ class SimulateOptions:
         The spec's first noise floor was given for the run (``--noise-floor``): it is
         simulated, and the target missed there is an error; otherwise the spec's first
         floor that meets the target.
-    angles : int
-        Electrical angles over the full circle, uniform.
+    angles : int or None
+        Electrical angles over the full circle, uniform; None: chosen by
+        :func:`fit_counts` (360 where it fits the sample limit).
     amplitudes : int
         Amplitudes from A_min to A_max, log-spaced.
-    trials : int
-        Independent estimates per (amplitude, angle).
+    trials : int or None
+        Independent estimates per (amplitude, angle); None: chosen by
+        :func:`fit_counts` (2000 where it fits the sample limit).
     seed : int
         Seed of the simulation's noise.
     """
 
     adc_bits: int | None = None
     floor_given: bool = False
-    angles: int = 360
+    angles: int | None = None
     amplitudes: int = 2
-    trials: int = 2000
+    trials: int | None = None
     seed: int = 0
 
 
@@ -203,6 +205,7 @@ def simulate(spec, design=None, options: SimulateOptions = SimulateOptions(), *,
         that no noise floor reaches (without ``options.adc_bits``).
     """
     adc_bits = design.adc_bits if options.adc_bits is None and design is not None else options.adc_bits
+    options = fit_counts(spec, options)
     _check_limits(spec, options, adc_bits, where)
     nf, adc_bits = _bits_and_floor(spec, adc_bits, options.floor_given)
     ch = _chain(spec, design, adc_bits, nf)
@@ -215,18 +218,87 @@ def simulate(spec, design=None, options: SimulateOptions = SimulateOptions(), *,
 
 def _check_limits(spec, options: SimulateOptions, adc_bits, where) -> None:
     """Refuse a grid beyond the limits and bits the converter cannot carry."""
-    from .limits import check_simulation
+    from .limits import check_simulation, simulation_points
     from .sanity import check_adc_snr, check_enob_loss
 
     # the simulated grid: each amplitude at the uniform angles plus the worst angles searched
     # at A_min and A_max (one when the amplitudes are one), all counted against the limits
-    n_amps = 1 if spec.amplitude.min == spec.amplitude.max else options.amplitudes
-    check_simulation(points=n_amps * (options.angles + min(n_amps, 2)), trials=options.trials,
+    n_amps = _amplitude_count(spec, options)
+    check_simulation(points=simulation_points(n_amps, options.angles), trials=options.trials,
                      samples_per_estimate=spec.adc.samples_per_estimate, where=where,
-                     knobs="--amplitudes x (--angles + the searched worst angles)")
+                     knobs="--amplitudes x (--angles + the searched worst angles)", amplitudes=n_amps)
     if adc_bits is not None:
         check_enob_loss(spec.adc.enob_loss, adc_bits, file="--adc-bits", key="")
         check_adc_snr(spec, adc_bits, file="--adc-bits", bits_key="--adc-bits", where=where)
+
+
+def _amplitude_count(spec, options: SimulateOptions) -> int:
+    """The amplitudes simulated: ``options.amplitudes``, one when A_min = A_max. [-]"""
+    return 1 if spec.amplitude.min == spec.amplitude.max else options.amplitudes
+
+
+def fit_counts(spec, options: SimulateOptions) -> SimulateOptions:
+    """``options`` with the angles and trials not given chosen to fit the sample limit.
+
+    The rule (:func:`gyrocalc.limits.fit_simulation`): 360 angles and 2000 trials where
+    they fit :data:`~gyrocalc.limits.MAX_SIM_SAMPLES` at the spec's samples per estimate
+    M; else fewer angles first, down to 36 (the verdict is at the searched worst angles,
+    which the uniform ones do not move), then fewer trials, down to 400 (they set the
+    verdict's standard error, 1/sqrt(2 trials) of the simulated RMS). A count given is
+    kept.
+
+    Parameters
+    ----------
+    spec : Spec
+        The validated spec (its amplitudes and M).
+    options : SimulateOptions
+        The options; ``angles`` or ``trials`` None: to be chosen.
+
+    Returns
+    -------
+    SimulateOptions
+        The same with both counts set.
+
+    Raises
+    ------
+    SpecError
+        Where a count to be chosen would fall below its floor.
+    """
+    from dataclasses import replace
+
+    from .limits import fit_simulation
+
+    angles, trials = fit_simulation(amplitudes=_amplitude_count(spec, options),
+                                    samples_per_estimate=spec.adc.samples_per_estimate,
+                                    angles=options.angles, trials=options.trials)
+    return replace(options, angles=angles, trials=trials)
+
+
+def counts_note(spec, options: SimulateOptions, fitted: SimulateOptions) -> str | None:
+    """What :func:`fit_counts` chose, where it is not the defaults; None otherwise.
+
+    Parameters
+    ----------
+    spec : Spec
+        The validated spec.
+    options, fitted : SimulateOptions
+        The options as given and as :func:`fit_counts` returned them.
+
+    Returns
+    -------
+    str or None
+        e.g. ``63 angles x 2000 trials to fit the 2.5e8-sample limit at M = 960
+        (--angles, --trials to choose)``.
+    """
+    from .limits import MAX_SIM_SAMPLES, SIM_ANGLES, SIM_TRIALS
+
+    lowered = ((options.angles is None and fitted.angles != SIM_ANGLES)
+               or (options.trials is None and fitted.trials != SIM_TRIALS))
+    if not lowered:
+        return None
+    limit = f"{MAX_SIM_SAMPLES:.2g}".replace("e+0", "e").replace("e+", "e")
+    return (f"{fitted.angles} angles x {fitted.trials} trials to fit the {limit}-sample limit "
+            f"at M = {spec.adc.samples_per_estimate:,} (--angles, --trials to choose)")
 
 
 def _bits_and_floor(spec, adc_bits, floor_given: bool):

@@ -10,7 +10,7 @@ import click
 from ..errors import ExitStatus
 from .inputs import load_spec_or_design, quantity
 from .options import FORMAT, OUTPUT, IntRange, query_options, set_option
-from .outputs import RESULT, console, output_format, warn, write_result
+from .outputs import RESULT, console, notes, output_format, warn, write_result
 
 #: a progress bar only for simulations of more than this many samples (and only on a terminal)
 _PROGRESS_MIN_SAMPLES = 5e6
@@ -23,12 +23,14 @@ _PROGRESS_MIN_SAMPLES = 5e6
 @click.option("--noise-floor", help="Noise floor to simulate (default: the spec's first that meets the target; "
                                     "in a design file it replaces the design's noise).")
 @query_options(exclude=("noise_floor",))
-@click.option("--angles", type=IntRange(1, 100_000), default=360, show_default=True,
-              help="Number of electrical angles over the full circle.")
+@click.option("--angles", type=IntRange(1, 100_000),
+              help="Number of electrical angles over the full circle (default: 360, fewer where the "
+                   "samples would pass the limit; see below).")
 @click.option("--amplitudes", type=IntRange(2, 1000), default=2, show_default=True,
               help="Number of amplitudes from A_min to A_max (log-spaced).")
-@click.option("--trials", type=IntRange(2, None), default=2000, show_default=True,
-              help="Independent estimates per (amplitude, angle).")
+@click.option("--trials", type=IntRange(2, None),
+              help="Independent estimates per (amplitude, angle) (default: 2000, fewer where the samples "
+                   "would pass the limit; see below).")
 @click.option("--seed", type=IntRange(0, None), default=0, show_default=True)
 @FORMAT
 @OUTPUT
@@ -44,10 +46,15 @@ def command(spec_file, overrides, noise_floor, fmt, output, strict, **flags):
     file: its bits, noise and systematic terms are simulated; there --noise-floor,
     --noise-density, --gain and --full-scale set the design's keys.
 
+    Without --angles and --trials, 360 angles and 2000 trials, where their samples
+    (amplitudes x (angles + 2 worst) x trials x M) fit the limit of 2.5e8; else fewer
+    angles first, down to 36 (the verdict is at the worst angles, searched apart), then
+    fewer trials, down to 400 (they set the verdict's standard error), said in a note.
+
     Exit 0 when the verdict is "meets", 1 when it "misses"; "inconclusive" (within two
     standard errors of the target) exits 0, or 1 with --strict.
     """
-    from ..simulation import SimulateOptions, simulate
+    from ..simulation import SimulateOptions, counts_note, fit_counts, simulate
 
     fmt = output_format("simulate", fmt, output, ("table", "json", "yaml", "csv"), "table")
     if noise_floor:
@@ -56,7 +63,9 @@ def command(spec_file, overrides, noise_floor, fmt, output, strict, **flags):
                               **{k: flags.pop(k) for k in ("adc_bits", "angles", "amplitudes", "trials", "seed")})
     flags["noise_floor"] = (noise_floor,) if noise_floor else ()
     spec, design, where, source = load_spec_or_design(spec_file, overrides, flags)
-    data = simulate(spec, design, options, source=source, where=where, progress=_progress_bar).as_dict()
+    fitted = fit_counts(spec, options)
+    notes([n] if (n := counts_note(spec, options, fitted)) else [])
+    data = simulate(spec, design, fitted, source=source, where=where, progress=_progress_bar).as_dict()
     from ..report import simulate_rows, simulate_table
 
     # the verdict's status, known before the output is written (a closed pipe keeps it)
