@@ -12,11 +12,14 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+import yaml
 from click.testing import CliRunner
 
 from gyrocalc.cli import main
@@ -248,3 +251,37 @@ def test_internal_error_before_a_file_leaves_none(monkeypatch, tmp_path):
     r = run("solve", BASELINE, "-o", out)
     assert r.exit_code == 3
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------------------
+# docs/ci.md: the gating steps, on the shipped files
+
+
+def _gating_steps():
+    doc = (ROOT / "docs" / "ci.md").read_text(encoding="utf-8")
+    blocks = [yaml.safe_load(b) for b in re.findall(r"^```yaml\n(.*?)^```", doc, re.M | re.S)]
+    (steps,) = [b for b in blocks if isinstance(b, list) and any("--fail-if-infeasible" in s.get("run", "")
+                                                                   for s in b)]
+    return steps
+
+
+@pytest.mark.parametrize("spec, design, status", [
+    ("hrg-datasheet", "design-pass", (0, 0)),
+    # the baseline's floors above -97.9 dBFS are infeasible; design-fail misses its target
+    ("hrg-baseline", "design-fail", (1, 1)),
+])
+def test_ci_gating_steps_run(tmp_path, spec, design, status):
+    steps = _gating_steps()
+    runs = [s["run"] for s in steps if "run" in s]
+    assert [shlex.split(r)[:2] for r in runs] == [["gyrocalc", "solve"], ["gyrocalc", "simulate"]]
+    upload = next(s for s in steps if s.get("uses", "").startswith("actions/upload-artifact@"))
+    assert upload["if"] == "always()"
+    outputs = set(upload["with"]["path"].split())
+    files = {"specs/readout.yaml": str(ROOT / "configs" / f"{spec}.yaml"),
+             "designs/readout.yaml": str(ROOT / "configs" / f"{design}.yaml")}
+    for cmd, expected in zip(runs, status):
+        argv = [files.get(a, str(tmp_path / a) if a in outputs else a) for a in shlex.split(cmd)[1:]]
+        r = run(*argv)
+        assert r.exit_code == expected, (cmd, r.stderr)
+        written = [a for a in argv if a.startswith(str(tmp_path))]
+        assert written and all(json.loads(Path(w).read_text()) for w in written)
