@@ -33,10 +33,12 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTH
 
 HINT = "(a bug in gyrocalc; rerun with --traceback for the details)"
 
-#: 12 bits at -70 dB: the baseline's 0.01 deg missed by far (0.26 deg, README), a small run
-MISSES = ["simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--angles", "4", "--trials", "20"]
-#: the same at -120 dB with 18 bits: met by far (solve asks for 17 bits at -110 dB)
-MEETS = ["simulate", BASELINE, "--adc-bits", "18", "--noise-floor", "-120 dB", "--angles", "4", "--trials", "50"]
+#: 12 bits at -70 dB (dithered: a quick worst-angle search), a small run: 0.26 deg (README)
+DITHERED = ["simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--angles", "4", "--trials", "50"]
+#: against the baseline's 0.01 deg: missed by far
+MISSES = DITHERED
+#: against 1 deg: met by far
+MEETS = DITHERED + ["--target", "1 deg"]
 #: a floor the baseline's target cannot reach (above the -97.9 dBFS limit) beside one it can
 INFEASIBLE = ["solve", BASELINE, "--noise-floor", "-110 dB", "--noise-floor", "-20 dB"]
 
@@ -106,13 +108,13 @@ def test_simulate_misses_exits_1_meets_0():
 def test_simulate_inconclusive_exits_0_unless_strict():
     # the same run (same seed and counts) against a target at its own simulated worst
     # case: within 2 standard errors of it by construction, so inconclusive
-    first = run(*MEETS, "--format", "json")
+    first = run(*DITHERED, "--format", "json")
     data = json.loads(first.stdout)
     target = f"{math.degrees(data['achieved_angle_error_rad']):.9g} deg"
-    r = run(*MEETS, "--target", target)
+    r = run(*DITHERED, "--target", target)
     assert r.exit_code == 0, r.stderr
     assert "(within 2 standard errors: run more --trials)" in r.stdout  # the text it always had
-    strict = run(*MEETS, "--target", target, "--strict")
+    strict = run(*DITHERED, "--target", target, "--strict")
     assert strict.exit_code == 1
     assert strict.stdout == r.stdout
 
@@ -266,7 +268,7 @@ def _gating_steps():
 
 
 @pytest.mark.parametrize("spec, design, status", [
-    ("hrg-datasheet", "design-pass", (0, 0)),
+    pytest.param("hrg-datasheet", "design-pass", (0, 0), marks=pytest.mark.slow),  # design-pass: 20 s
     # the baseline's floors above -97.9 dBFS are infeasible; design-fail misses its target
     ("hrg-baseline", "design-fail", (1, 1)),
 ])

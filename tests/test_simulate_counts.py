@@ -147,7 +147,8 @@ def test_the_command_says_what_it_chose_and_reports_it(monkeypatch):
     # a limit of 5e4 samples at M = 1: 2000 trials leave 25 points (10 angles): 36 angles,
     # and 5e4 // 76 = 657 trials
     monkeypatch.setattr(limits, "MAX_SIM_SAMPLES", 50_000)
-    args = ["simulate", BASELINE, "--adc-bits", "18", "--noise-floor", "-120 dB"]
+    # (12 bits at -70 dB against 1 deg: met, exit 0; the noise dithers: a quick worst-angle search)
+    args = ["simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--target", "1 deg"]
     r = run(*args)
     assert r.exit_code == 0, r.stderr
     assert r.stderr == "note: 36 angles x 657 trials to fit the 5e4-sample limit at M = 1 " \
@@ -168,13 +169,13 @@ def test_the_command_refuses_counts_given_that_do_not_fit(monkeypatch):
 
     monkeypatch.setattr(readout, "simulate_readout", no_work)
     monkeypatch.setattr(limits, "MAX_SIM_SAMPLES", 50_000)
-    r = run("simulate", BASELINE, "--adc-bits", "18", "--noise-floor", "-120 dB", "--trials", "2000")
+    r = run("simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--trials", "2000")
     assert r.exit_code == 2
     # 36 angles: 5e4 // 76 = 657 trials; 2000 trials: 25 points, 10 angles
     assert r.stderr == ("error: command line: --trials 2,000 leaves room for fewer than 36 angles at M = 1 samples "
                         "per estimate and 2 amplitudes (the limit of 5e+04 samples, MAX_SIM_SAMPLES); give "
                         "--trials 657 or fewer or --angles 10 or fewer\n")
-    r = run("simulate", BASELINE, "--adc-bits", "18", "--noise-floor", "-120 dB", "--trials", "2000",
+    r = run("simulate", BASELINE, "--adc-bits", "12", "--noise-floor", "-70 dB", "--trials", "2000",
             "--angles", "360")
     assert r.exit_code == 2 and r.stderr.count("\n") == 1
     # 724 points: 5e4 // 724 = 69 trials; 2000 trials: 10 angles
