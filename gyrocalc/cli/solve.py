@@ -7,7 +7,7 @@ import click
 from ..errors import ExitStatus
 from .inputs import load
 from .options import FORMAT, OUTPUT, query_options, set_option
-from .outputs import check_output, notes, output_format, say, warn, write_result
+from .outputs import RESULT, check_output, notes, output_format, say, warn, write_result
 
 
 @click.command("solve")
@@ -20,7 +20,9 @@ from .outputs import check_output, notes, output_format, say, warn, write_result
               help="Write a design file with every item of the requirement set at its limit (one noise floor).")
 @FORMAT
 @OUTPUT
-def command(spec_file, overrides, method, fmt, output, limits_design, **flags):
+@click.option("--fail-if-infeasible", is_flag=True,
+              help="Exit 1 when any noise floor is infeasible (the output is written in full first).")
+def command(spec_file, overrides, method, fmt, output, limits_design, fail_if_infeasible, **flags):
     """From an angle target to ADC bits and input-stage sensitivity.
 
     SPEC_FILE is a YAML spec (see `gyrocalc schema`; `-` reads it from standard input);
@@ -43,6 +45,9 @@ def command(spec_file, overrides, method, fmt, output, limits_design, **flags):
     from ..report import solution_table
 
     data = sol.as_dict()
+    # the status, known before the output is written (a closed pipe keeps it)
+    RESULT[0] = status = (ExitStatus.CHECK_FAILED if fail_if_infeasible and not all(c.feasible for c in sol.cases)
+                          else ExitStatus.OK)
     write_result(fmt, output, table=lambda console: solution_table(sol, console), data=data,
                  csv=lambda: (data["cases"], CASE_KEYS))
     warn(sol.warnings)
@@ -50,8 +55,8 @@ def command(spec_file, overrides, method, fmt, output, limits_design, **flags):
 
     warn(solve_warnings(sol))
     if limits_design:
-        return _write_limits_design(limits_design, document, spec, sol)
-    return ExitStatus.OK
+        return max(status, _write_limits_design(limits_design, document, spec, sol))
+    return status
 
 
 def _write_limits_design(path, document, spec, sol) -> int:
