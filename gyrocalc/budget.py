@@ -1171,7 +1171,15 @@ class _Exact:
 
 
 def _exact_case(spec, case: Case, ex: _Exact) -> Case:
-    """Redo one case with the exact statistics in place of (13)."""
+    """Redo one case with the exact statistics in place of (13).
+
+    The requirement set and the bits apart (:data:`ALLOCATION_KEYS`) come from (13)'s
+    searches and are left out here; an infeasible case's lever is the exact noise-floor
+    limit of an ideal ADC.
+    """
+    from .levers import LEVER_KEYS
+
+    case = replace(case, **dict.fromkeys(ALLOCATION_KEYS + LEVER_KEYS))
     g = spec.front_end.gain
     fs, loss = spec.full_scale_v, spec.adc.enob_loss
     ref = spec.reference_v
@@ -1189,7 +1197,8 @@ def _exact_case(spec, case: Case, ex: _Exact) -> Case:
                        achieved_sigma_rad=None, achieved_angle_error_rad=None,
                        floor_sigma_rad=rms(n, None), amplitude_min_required_v=a_needed, dithered=None,
                        adc_bits_classical=None, adc_bits_with_dither=None, dither_v=None, dither_lsb=None,
-                       achieved_with_dither_rad=None)
+                       achieved_with_dither_rad=None, limited_by="front_end_noise",
+                       lever_noise_floor_db=float(limit_db) if np.isfinite(limit_db) else None)
     bits = fewest_bits(excess, n, case.adc_bits if case.adc_bits is not None else int(np.floor(loss)) + 1,
                        np.floor(loss) + 1)
     n_max = root_between(lambda nn: excess(nn, bits), max(n, 1e-300), limit)

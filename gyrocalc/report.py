@@ -397,6 +397,9 @@ def allocation_table(sol, console, view) -> None:
     from rich.table import Table
 
     rows = [c for c in sol.cases if c.feasible and c.limit_bits is not None]
+    if sol.method == "exact" and any(c.feasible for c in sol.cases):
+        console.print("[dim]requirement set: given by the default method (the real quantiser's worst case); "
+                      "--method exact gives each item's sensitivity[/]")
     if not rows:
         return
     req = view.req
