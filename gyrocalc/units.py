@@ -105,6 +105,21 @@ for _a, _f in ANGLE.items():
     for _root in ("/sqrt(Hz)", "/rtHz", "/√Hz"):
         ANGLE_DENSITY[_a + _root] = _f
 
+#: angle random walk N (IEEE Std 952: white rate noise, sigma_Omega(tau) = N / sqrt(tau)):
+#: an angle over the root of a time; SI rad/sqrt(s). 1 deg/sqrt(h) = (pi/180) / 60 rad/sqrt(s).
+ARW: dict[str, float] = {}
+for _a, _f in ANGLE.items():
+    for _t, _sec in (("s", 1.0), ("h", 3600.0), ("hr", 3600.0)):
+        for _root in (f"/sqrt({_t})", f"/√{_t}", f"/rt({_t})", f"/rt{_t}"):
+            ARW[_a + _root] = _f / math.sqrt(_sec)
+
+#: rate noise density (a white rate noise's root PSD, the datasheet convention
+#: 1 deg/h/sqrt(Hz) = 1/60 deg/sqrt(h)): every rate unit over sqrt(Hz); SI rad/s/sqrt(Hz)
+RATE_DENSITY: dict[str, float] = {}
+for _r, _f in RATE.items():
+    for _root in ("/sqrt(Hz)", "/rtHz", "/√Hz"):
+        RATE_DENSITY[_r + _root] = _f
+
 LEVEL: dict[str, float] = {"dB": 1.0, "dBFS": 1.0}
 
 TIME: dict[str, float] = {"s": 1.0, "ms": 1e-3, "ns": 1e-9, "ps": 1e-12, "min": 60.0, "h": 3600.0}
@@ -128,6 +143,8 @@ KINDS: dict[str, tuple[dict[str, float], str, str]] = {
     "density": (DENSITY, "V/sqrt(Hz)", "5 nV/sqrt(Hz)"),
     "rate": (RATE, "rad/s", "112.5 deg/h"),
     "angle_density": (ANGLE_DENSITY, "rad/sqrt(Hz)", "0.001 deg/sqrt(Hz)"),
+    "arw": (ARW, "rad/sqrt(s)", "0.005 deg/sqrt(h)"),
+    "rate_density": (RATE_DENSITY, "rad/s/sqrt(Hz)", "0.3 deg/h/sqrt(Hz)"),
     "level": (LEVEL, "dB", "-100 dB"),
     "time": (TIME, "s", "1 s"),
     "level_density": (LEVEL_DENSITY, "dBFS/Hz", "-150 dBFS/Hz"),
@@ -145,6 +162,9 @@ _SHOWN = {
     "rate": "rad/s, mrad/s, urad/s, deg/s, deg/h, arcsec/s, arcsec/h",
     "angle_density": "rad/sqrt(Hz), mrad/sqrt(Hz), urad/sqrt(Hz), deg/sqrt(Hz), arcmin/sqrt(Hz), "
                      "arcsec/sqrt(Hz)",
+    "arw": "deg/sqrt(h), arcsec/sqrt(h), arcmin/sqrt(h), rad/sqrt(s), mrad/sqrt(s), urad/sqrt(s), deg/sqrt(s) "
+           "(also deg/√h, deg/rt(h))",
+    "rate_density": "rad/s/sqrt(Hz), deg/s/sqrt(Hz), deg/h/sqrt(Hz), arcsec/h/sqrt(Hz), arcsec/s/sqrt(Hz)",
     "level": "dB",
     "time": "s, ms, us, ns, min, h",
     "level_density": "dBFS/Hz",
@@ -168,11 +188,16 @@ def _describe(value: object) -> str:
     return repr(value) if isinstance(value, str) else str(value)
 
 
+#: how a kind is named in messages, where its key is not plain words
+_NAMES = {"arw": "angle random walk", "rate_density": "rate noise density"}
+
+
 def expected_text(kind: str) -> str:
     """The "expected ..." part of an error message for a quantity of ``kind``."""
     _, _, example = KINDS[kind]
-    article = "an" if kind[0] in "aeiou" else "a"
-    return f"expected {article} {kind} such as '{example}' (units: {_SHOWN[kind]})"
+    name = _NAMES.get(kind, kind)
+    article = "an" if name[0] in "aeiou" else "a"
+    return f"expected {article} {name} such as '{example}' (units: {_SHOWN[kind]})"
 
 
 #: where peak, rms and peak-to-peak voltages are accepted (a plain voltage refuses them)
@@ -197,7 +222,7 @@ def parse_quantity(value: object, kind: str) -> float:
         dB).
     kind : str
         One of :data:`KINDS`: 'angle', 'voltage', 'amplitude', 'frequency', 'density',
-        'rate', 'angle_density', 'level', 'time', 'level_density', 'lsb', 'ratio'.
+        'rate', 'angle_density', 'arw' (angle random walk), 'rate_density', 'level', 'time', 'level_density', 'lsb', 'ratio'.
         'amplitude' is a carrier's envelope amplitude: a plain voltage is its peak, and
         ``Vpk``, ``Vrms`` (x sqrt(2)) and ``Vpp`` (/ 2) are accepted too; a plain
         'voltage' (noise, offsets, full scale) refuses those suffixes.
@@ -270,7 +295,7 @@ def _unit_factor(unit: str, kind: str, value: str) -> float:
                         f"(units: {_SHOWN['voltage']}), got {_describe(value)}")
     if other is not None:
         raise UnitError(
-            f"{unit!r} is a unit of {other}, {expected_text(kind)}, got {_describe(value)}"
+            f"{unit!r} is a unit of {_NAMES.get(other, other)}, {expected_text(kind)}, got {_describe(value)}"
         )
     raise UnitError(f"unknown unit {unit!r}, {expected_text(kind)}, got {_describe(value)}")
 

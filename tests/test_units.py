@@ -82,7 +82,7 @@ def test_unit_of_the_wrong_kind_says_which_kind():
          r"\(units: rad/sqrt\(Hz\), mrad/sqrt\(Hz\), urad/sqrt\(Hz\), deg/sqrt\(Hz\), arcmin/sqrt\(Hz\), "
          r"arcsec/sqrt\(Hz\)\), got '3 nV/sqrt\(Hz\)'"),
         ("3 deg/min", "rate", r"unknown unit 'deg/min', expected a rate .*units: rad/s.*got '3 deg/min'"),
-        ("3 deg/s/rtHz", "angle_density", r"unknown unit 'deg/s/rtHz', expected an angle_density .*units: rad/sqrt"),
+        ("3 deg/s/rtHz", "angle_density", r"'deg/s/rtHz' is a unit of rate noise density, expected an angle_density .*units: rad/sqrt"),
         ("3 DEG/H", "rate", r"unknown unit 'DEG/H'"),  # strict: units are case-sensitive
     ],
 )
