@@ -1,4 +1,4 @@
-"""Gyro-level figures of white angle noise: density, angle white noise Q, Allan deviation.
+"""Gyro-level figures of white angle noise: density, angle white noise Q, Allan deviation, ARW.
 
 The read-out of a whole-angle wave gyroscope produces angle estimates (the electrical
 angle alpha = atan2(U1, U2), or the rotation angle psi = alpha / (n K)) at the estimate
@@ -64,6 +64,26 @@ Assumptions of the Allan relations: white, independent estimates; tau a multiple
 tau0 = 1/f_e and at least tau0 (for a shorter tau there is no rate estimate; the
 functions refuse tau < 1/f_e when f_e is given).
 
+Angle random walk and rate noise density targets
+------------------------------------------------
+An angle random walk (ARW) N is white *rate* noise: its angle wanders as a random walk
+and its Allan deviation falls as ``sigma_Omega(tau) = N / sqrt(tau)`` (slope -1/2 on a
+log-log Allan plot; IEEE Std 952 writes the rate PSD as ``S_Omega = N^2``, two-sided).
+The read-out's noise is white *angle* noise, ``sqrt(3) sigma / tau`` (slope -1): it is
+not an ARW, and the two lines cross once. White angle noise stays below the ARW line for
+every tau >= tau_min when it does at tau_min (its line is steeper),
+
+    sqrt(3) sigma / tau_min <= N / sqrt(tau_min)   <=>   sigma <= N sqrt(tau_min) / sqrt(3),
+
+so an ARW target is met by the per-estimate sigma of :func:`sigma_from_arw`; tau_min
+(at least 1/f_e) is the shortest averaging time the ARW line is to hold from.
+
+A rate noise density D [rad/s/sqrt(Hz)] is taken as the same figure, ``N = D``
+(datasheets' 1 deg/h/sqrt(Hz) = 1/60 deg/sqrt(h), IEEE Std 952's ``S_Omega = N^2``):
+the mean of white rate noise of two-sided PSD S over tau has variance S / tau, which is
+its Allan variance, so ``N^2 = S``. A one-sided density (S1 = 2 S, as a spectrum analyser
+shows it) is sqrt(2) larger: N = D1 / sqrt(2).
+
 Frames
 ------
 psi = alpha / (n K) (the Sensor section of the spec: mode number n, Bryan's angular
@@ -85,6 +105,8 @@ __all__ = [
     "density_from_sigma",
     "allan_deviation",
     "sigma_from_allan",
+    "sigma_from_arw",
+    "arw_from_sigma",
     "frame_factor",
     "gyro_figures",
     "target_sigma",
@@ -98,7 +120,12 @@ TARGET_KINDS: dict[str, str] = {
     "angle_noise_density": "angle_density",
     "angle_white_noise": "angle",
     "allan_deviation": "rate",
+    "angle_random_walk": "arw",
+    "rate_noise_density": "rate_density",
 }
+
+#: the shortest averaging time an ARW line is to hold from, by default [s]
+DEFAULT_TAU_MIN = 1.0
 
 
 def _first_bad(x: np.ndarray, bad: np.ndarray) -> str:
@@ -126,7 +153,7 @@ def _estimate_rate(x, name: str = "estimate_rate_hz", *, required: bool) -> np.n
     return a
 
 
-def _check_tau(tau: np.ndarray, f_e: np.ndarray) -> None:
+def _check_tau(tau: np.ndarray, f_e: np.ndarray, name: str = "tau_s") -> None:
     """Refuse tau < 1/f_e where f_e is known (a 1e-12 relative slack for rounding)."""
     with np.errstate(invalid="ignore"):
         short = ~np.isnan(f_e) & (tau * f_e < 1.0 - 1e-12)
@@ -134,8 +161,8 @@ def _check_tau(tau: np.ndarray, f_e: np.ndarray) -> None:
         t, f, b = np.broadcast_arrays(tau, f_e, short)
         i = np.flatnonzero(b)[0]
         tt, ff = t.flat[i], f.flat[i]
-        raise ValueError(f"tau_s must be at least one estimate interval 1/f_e = {1.0 / ff:g} s "
-                         f"(f_e = {ff:g} Hz): no rate is estimated over a shorter time, got tau_s = {tt:g} s")
+        raise ValueError(f"{name} must be at least one estimate interval 1/f_e = {1.0 / ff:g} s "
+                         f"(f_e = {ff:g} Hz): no rate is estimated over a shorter time, got {name} = {tt:g} s")
 
 
 def sigma_from_density(n_theta, estimate_rate_hz):
@@ -252,6 +279,61 @@ def sigma_from_allan(adev_rad_s, tau_s, *, estimate_rate_hz=math.nan):
     return a * tau / _SQRT3
 
 
+def sigma_from_arw(arw_rad_per_sqrt_s, tau_min_s=DEFAULT_TAU_MIN, *, estimate_rate_hz=math.nan):
+    """Per-estimate standard deviation whose white angle noise meets an ARW line from tau_min on.
+
+    sigma = N sqrt(tau_min) / sqrt(3): the Allan deviation sqrt(3) sigma / tau of white
+    angle noise (slope -1) touches N / sqrt(tau) (slope -1/2) at tau_min and stays below
+    it for every longer tau. A rate noise density is the same N (see the module's notes).
+
+    Parameters
+    ----------
+    arw_rad_per_sqrt_s : float or array_like
+        Angle random walk N, positive. [rad/sqrt(s)]
+    tau_min_s : float or array_like, optional
+        Shortest averaging time the line must hold from, default 1 s. [s]
+    estimate_rate_hz : float or array_like, optional
+        Estimate rate f_e; when given, tau_min < 1/f_e is refused. NaN: unknown. [Hz]
+
+    Returns
+    -------
+    float or ndarray
+        sigma, broadcast over the inputs. [rad]
+
+    Raises
+    ------
+    ValueError
+        On a non-positive or non-finite input, or tau_min shorter than 1/f_e.
+    """
+    n = _positive(arw_rad_per_sqrt_s, "arw_rad_per_sqrt_s")
+    tau = _positive(tau_min_s, "tau_min_s")
+    _check_tau(tau, _estimate_rate(estimate_rate_hz, required=False), "tau_min")
+    return n * np.sqrt(tau) / _SQRT3
+
+
+def arw_from_sigma(sigma, tau_min_s=DEFAULT_TAU_MIN):
+    """The ARW line that white angle estimates touch at tau_min: N = sqrt(3) sigma / sqrt(tau_min).
+
+    The inverse of :func:`sigma_from_arw`: the smallest ARW the estimates meet for every
+    tau >= tau_min.
+
+    Parameters
+    ----------
+    sigma : float or array_like
+        Standard deviation of one angle estimate, positive. [rad]
+    tau_min_s : float or array_like, optional
+        Shortest averaging time, default 1 s. [s]
+
+    Returns
+    -------
+    float or ndarray
+        N, broadcast over the inputs. [rad/sqrt(s)]
+    """
+    s = _positive(sigma, "sigma")
+    tau = _positive(tau_min_s, "tau_min_s")
+    return _SQRT3 * s / np.sqrt(tau)
+
+
 def frame_factor(frame: str, mode_number=2, angular_gain=0.277):
     """Electrical figure per figure in ``frame``: n K for 'rotation', 1 for 'electrical'. [-]
 
@@ -303,6 +385,13 @@ class GyroFigures:
         The estimate rate f_e (NaN: unknown). [Hz]
     frame : str
         'electrical' (alpha) or 'rotation' (psi = alpha / (n K)).
+    angle_random_walk_rad_per_sqrt_s : ndarray
+        The ARW line the estimates touch at tau_min, sqrt(3) sigma / sqrt(tau_min): the
+        smallest angle random walk they meet for every tau >= tau_min. [rad/sqrt(s)]
+    rate_noise_density_rad_per_s_per_sqrt_hz : ndarray
+        The same line as a rate noise density (IEEE Std 952, S_Omega = N^2). [rad/s/sqrt(Hz)]
+    tau_min_s : ndarray
+        The shortest averaging time of the ARW line. [s]
     """
 
     sigma_rad: np.ndarray
@@ -312,10 +401,13 @@ class GyroFigures:
     tau_s: np.ndarray
     estimate_rate_hz: np.ndarray
     frame: str
+    angle_random_walk_rad_per_sqrt_s: np.ndarray = None
+    rate_noise_density_rad_per_s_per_sqrt_hz: np.ndarray = None
+    tau_min_s: np.ndarray = None
 
 
 def gyro_figures(sigma_electrical_rad, *, estimate_rate_hz=math.nan, tau_s=1.0, frame="electrical",
-                 mode_number=2, angular_gain=0.277) -> GyroFigures:
+                 mode_number=2, angular_gain=0.277, tau_min_s=DEFAULT_TAU_MIN) -> GyroFigures:
     """The gyro-level figures of white electrical-angle estimates, in the requested frame.
 
     Parameters
@@ -333,6 +425,9 @@ def gyro_figures(sigma_electrical_rad, *, estimate_rate_hz=math.nan, tau_s=1.0, 
         Wave mode n (default 2). [-]
     angular_gain : float or array_like, optional
         Bryan's angular gain K (default 0.277, a hemisphere at n = 2). [-]
+    tau_min_s : float or array_like, optional
+        Shortest averaging time of the ARW line, default 1 s; where f_e is known,
+        tau_min < 1/f_e is refused. [s]
 
     Returns
     -------
@@ -348,22 +443,28 @@ def gyro_figures(sigma_electrical_rad, *, estimate_rate_hz=math.nan, tau_s=1.0, 
     f_e = _estimate_rate(estimate_rate_hz, required=False)
     tau = _positive(tau_s, "tau_s")
     _check_tau(tau, f_e)
+    tau_min = _positive(tau_min_s, "tau_min_s")
+    _check_tau(tau_min, f_e, "tau_min")
     sigma = s_el / frame_factor(frame, mode_number, angular_gain)
     density = sigma * np.sqrt(2.0 / f_e)  # NaN where f_e is NaN
     adev = _SQRT3 * sigma / tau
-    sigma, density, q, adev, tau, f_e = (np.array(a, dtype=float) for a in
-                                          np.broadcast_arrays(sigma, density, sigma, adev, tau, f_e))
+    arw = _SQRT3 * sigma / np.sqrt(tau_min)
+    sigma, density, q, adev, tau, f_e, arw, tau_min = (
+        np.array(a, dtype=float) for a in np.broadcast_arrays(sigma, density, sigma, adev, tau, f_e, arw, tau_min))
     return GyroFigures(sigma_rad=sigma, angle_noise_density_rad_per_sqrt_hz=density, angle_white_noise_rad=q,
-                       allan_deviation_rad_per_s=adev, tau_s=tau, estimate_rate_hz=f_e, frame=frame)
+                       allan_deviation_rad_per_s=adev, tau_s=tau, estimate_rate_hz=f_e, frame=frame,
+                       angle_random_walk_rad_per_sqrt_s=arw, rate_noise_density_rad_per_s_per_sqrt_hz=arw.copy(),
+                       tau_min_s=tau_min)
 
 
-def target_sigma(kind: str, value, *, estimate_rate_hz=math.nan, tau_s=None):
+def target_sigma(kind: str, value, *, estimate_rate_hz=math.nan, tau_s=None, tau_min_s=DEFAULT_TAU_MIN):
     """The per-estimate standard deviation that meets a gyro-level target, in the target's frame.
 
     Parameters
     ----------
-    kind : {'angle_noise_density', 'angle_white_noise', 'allan_deviation'}
-        What ``value`` is: N_theta [rad/sqrt(Hz)], Q [rad] or sigma_Omega(tau) [rad/s].
+    kind : {'angle_noise_density', 'angle_white_noise', 'allan_deviation', 'angle_random_walk', 'rate_noise_density'}
+        What ``value`` is: N_theta [rad/sqrt(Hz)], Q [rad], sigma_Omega(tau) [rad/s], an
+        ARW N [rad/sqrt(s)] or a rate noise density (the same N) [rad/s/sqrt(Hz)].
     value : float or array_like or str
         The target, in SI units, or one string with its unit (``'0.001 deg/sqrt(Hz)'``,
         ``'2 arcsec'``, ``'112.5 deg/h'``), parsed strictly with :mod:`gyrocalc.units`.
@@ -372,12 +473,14 @@ def target_sigma(kind: str, value, *, estimate_rate_hz=math.nan, tau_s=None):
         target. NaN: unknown. [Hz]
     tau_s : float or array_like, optional
         Averaging time of an Allan-deviation target (required for that kind). [s]
+    tau_min_s : float or array_like, optional
+        Shortest averaging time an ARW or rate-density target holds from, default 1 s. [s]
 
     Returns
     -------
     float or ndarray
-        sigma in the frame of the target: N_theta sqrt(f_e / 2), Q, or
-        sigma_Omega tau / sqrt(3). [rad]
+        sigma in the frame of the target: N_theta sqrt(f_e / 2), Q,
+        sigma_Omega tau / sqrt(3), or N sqrt(tau_min) / sqrt(3). [rad]
 
     Raises
     ------
@@ -398,6 +501,8 @@ def target_sigma(kind: str, value, *, estimate_rate_hz=math.nan, tau_s=None):
         return sigma_from_density(value, estimate_rate_hz)
     if kind == "angle_white_noise":
         return _positive(value, "value")[()]
+    if kind in ("angle_random_walk", "rate_noise_density"):
+        return sigma_from_arw(value, tau_min_s, estimate_rate_hz=estimate_rate_hz)
     if tau_s is None:
         raise ValueError("an allan_deviation target needs its averaging time tau_s (e.g. 1 s): "
                          "sigma = sigma_Omega(tau) tau / sqrt(3)")
