@@ -40,8 +40,9 @@ class Target:
     Attributes
     ----------
     sigma_rad : ndarray
-        Allowed 1-sigma electrical-angle error sigma* (the noise's share of it where
-        systematic terms are listed). [rad]
+        Allowed 1-sigma electrical-angle error sigma* of the noise (its share of an
+        angle_error target where systematic terms are listed; a noise target whole;
+        the tighter of the two where both are given). [rad]
     level_k : ndarray
         Coverage factor k of the target's level (the achieved error is stated at it). [-]
     frame : str
@@ -274,14 +275,26 @@ def _full_scale(spec, get):
 
 
 def _target(spec, get, timing, dithered) -> Target:
-    """The 1-sigma electrical target: the spec's target in its frame, converted, the noise's share."""
+    """The 1-sigma electrical target of the noise: the spec's target in its frame, converted.
+
+    An angle_error target gives the noise its share (with systematic terms listed); a
+    noise target gives the noise all of itself (a static angle error does not enter an
+    Allan deviation or an ARW); with both, the tighter of the two decides.
+    """
     from .spec import electrical_target
 
-    per_estimate = _target_arrays(spec, get.values, timing["estimate_rate_hz"])
-    angle = electrical_target(per_estimate, spec.target.angle, get("sensor.mode_number", spec.sensor.mode_number),
-                              get("sensor.angular_gain", spec.sensor.angular_gain))
-    # with systematic terms listed the noise gets its share of the target only
-    sigma = angle / spec.target.level.k * noise_factor(spec, dithered, get.values.get("systematics.share"))
+    def electrical(per_estimate):
+        return electrical_target(per_estimate, spec.target.angle, get("sensor.mode_number", spec.sensor.mode_number),
+                                 get("sensor.angular_gain", spec.sensor.angular_gain))
+
+    accuracy, noise = _target_arrays(spec, get.values, timing["estimate_rate_hz"])
+    sigma = None
+    if accuracy is not None:
+        # with systematic terms listed the noise gets its share of the accuracy target only
+        sigma = electrical(accuracy) / spec.target.level.k * noise_factor(
+            spec, dithered, get.values.get("systematics.share"), accuracy_only=True)
+    if noise is not None:
+        sigma = electrical(noise) if sigma is None else np.minimum(sigma, electrical(noise))
     return Target(_f(sigma), _f(spec.target.level.k), spec.target.angle)
 
 
@@ -317,14 +330,24 @@ def _converter(spec, get, timing, fs) -> Converter:
     return Converter(_f(fs), _f(get("adc.enob_loss", spec.adc.enob_loss)), _f(adc_v), _f(trans), _f(adc_snr))
 
 
-def noise_factor(spec, dithered: bool, share=None):
-    """The noise part's share of the 1-sigma target (1 without systematic terms); ``share``
-    (array) replaces ``systematics.share`` in a sweep."""
-    if spec.systematics is None:
-        return 1.0
-    from .systematics import noise_share
+def noise_factor(spec, dithered: bool, share=None, *, accuracy_only: bool = False):
+    """The noise part's 1-sigma target over ``spec.target_sigma_rad``.
 
-    return noise_share(spec.systematics.share if share is None else share, dithered)
+    With an angle_error target: its share (1 without systematic terms; ``share`` (array)
+    replaces ``systematics.share`` in a sweep). A pure noise target: 1 (the systematic
+    terms are not allocated against it). An angle_error beside a noise target: the
+    smaller of the share and the noise target over ``target_sigma_rad`` (the tighter
+    decides), unless ``accuracy_only``.
+    """
+    if spec.systematics is None or not spec.target.accuracy:
+        factor = 1.0
+    else:
+        from .systematics import noise_share
+
+        factor = noise_share(spec.systematics.share if share is None else share, dithered)
+    if accuracy_only or not spec.target.accuracy or spec.target.noise_kind is None:
+        return factor
+    return np.minimum(factor, spec.noise_target_electrical_rad / spec.target_sigma_rad)
 
 
 #: the spec keys that set the read-out timing, as (key, resolve_timing keyword, spec attribute)
@@ -376,15 +399,21 @@ def _timing_row(spec, kw: dict) -> list:
 
 
 def _target_arrays(spec, values: dict, estimate_rate_hz):
-    """The target per estimate (in its frame) as arrays over swept target keys. [rad]"""
+    """The accuracy target and the noise target per estimate (in their frame) as arrays over
+    swept target keys, each None where the spec does not give it. [rad]"""
     from .gyro import target_sigma
 
-    kind = spec.target.kind
-    if kind == "angle_error":
-        return np.asarray(values.get("target.angle_error", spec.target.angle_error), dtype=float)
+    t = spec.target
+    accuracy = (np.asarray(values.get("target.angle_error", t.angle_error), dtype=float) if t.accuracy
+                or t.noise_kind is None else None)
+    kind = t.noise_kind
+    if kind is None:
+        return accuracy, None
     if kind == "allan_deviation":
-        v = values.get("target.allan_deviation.value", spec.target.allan_deviation.value)
-        tau = values.get("target.allan_deviation.tau", spec.target.allan_deviation.tau)
-        return np.asarray(target_sigma(kind, v, estimate_rate_hz=estimate_rate_hz, tau_s=tau), dtype=float)
-    return np.asarray(target_sigma(kind, values.get("target." + kind, getattr(spec.target, kind)),
-                                   estimate_rate_hz=estimate_rate_hz), dtype=float)
+        v = values.get("target.allan_deviation.value", t.allan_deviation.value)
+        tau = values.get("target.allan_deviation.tau", t.allan_deviation.tau)
+        noise = target_sigma(kind, v, estimate_rate_hz=estimate_rate_hz, tau_s=tau)
+    else:
+        noise = target_sigma(kind, values.get("target." + kind, getattr(t, kind)), estimate_rate_hz=estimate_rate_hz,
+                             tau_min_s=values.get("target.tau_min", t.tau_min_s))
+    return accuracy, np.asarray(noise, dtype=float)

@@ -32,7 +32,7 @@ from .document import (DEFAULT_SPEC, STDIN, SourceMap, apply_overrides, load_doc
 from .fields import MAX_ADC_BITS, NOISE_REFERENCES, KeyedValueError, parse_range, plain_data, range_count
 from .sections import (SECTIONS, Adc, AllanTarget, Amplitude, FrontEnd, PhaseTerm, Readout, Sensor, Spec,
                        Systematics, Target, Term, electrical_target, full_scale, key_check, reference, spec_timing,
-                       target_kind, target_per_estimate)
+                       target_kind, target_per_estimate, noise_per_estimate, NOISE_KEYS, TARGET_KEYS)
 from .validate import check_dbfs, check_full_scale, load_spec, load_with_blocks, resolve, spec_json_schema, validate_spec
 
 __all__ = [
@@ -76,5 +76,8 @@ __all__ = [
     "set_key",
     "spec_timing",
     "target_kind",
+    "noise_per_estimate",
+    "NOISE_KEYS",
+    "TARGET_KEYS",
     "target_per_estimate",
 ]

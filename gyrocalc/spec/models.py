@@ -59,6 +59,8 @@ def _model_for(cls) -> type[BaseModel]:
     spec_fields: dict[str, Any] = {}
     for f in fields(cls):
         md = f.metadata
+        if md.get("internal"):
+            continue
         if "section" in md:
             sub = _model_for(md["section"])
             if md.get("nullable"):
@@ -94,6 +96,8 @@ SpecModel = _model_for(Spec)
 def _to_dataclass(cls, model: BaseModel):
     kwargs = {}
     for f in fields(cls):
+        if f.metadata.get("internal"):
+            continue
         v = getattr(model, f.name)
         kwargs[f.name] = (_to_dataclass(f.metadata["section"], v) if "section" in f.metadata and v is not None
                           else v)

@@ -56,16 +56,20 @@ class AllanTarget:
     tau: float = _f(_positive("time"), "averaging time [s]", schema=_quantity("time", "a time"))
 
 
-#: the ways a target may be given (exactly one)
-TARGET_KEYS = ("angle_error", "angle_noise_density", "angle_white_noise", "allan_deviation")
+#: the noise targets: figures of the read-out's white angle noise (at most one)
+NOISE_KEYS = ("angle_noise_density", "angle_white_noise", "allan_deviation", "angle_random_walk",
+              "rate_noise_density")
+#: the ways a target may be given: angle_error, one noise target, or angle_error and one noise target
+TARGET_KEYS = ("angle_error",) + NOISE_KEYS
 
 
 @dataclass(frozen=True, kw_only=True)
 class Target:
-    """The angle-accuracy target."""
+    """The angle-accuracy target (angle_error), a noise target, or both."""
 
-    angle_error: float | None = _f(_positive("angle"), "allowed angle error per estimate at `level` [rad]",
-                                   default=None, nullable=True, schema=_quantity("angle", "allowed angle error"))
+    angle_error: float | None = _f(_positive("angle"), "allowed angle error per estimate at `level` [rad]: "
+                                   "noise and systematic terms", default=None, nullable=True,
+                                   schema=_quantity("angle", "allowed angle error"))
     angle_noise_density: float | None = _f(_positive("angle_density"), "allowed white angle noise density "
                                            "(one-sided) [rad/sqrt(Hz)]; needs the estimate rate", default=None,
                                            nullable=True, schema=_quantity("angle_density", "a density"))
@@ -73,6 +77,17 @@ class Target:
                                          "(sigma_Omega(tau) = sqrt(3) Q / tau) [rad]", default=None, nullable=True,
                                          schema=_quantity("angle", "an angle"))
     allan_deviation: AllanTarget | None = field(default=None, metadata={"section": AllanTarget, "nullable": True})
+    angle_random_walk: float | None = _f(_positive("arw"), "allowed angle random walk N [rad/sqrt(s)]: the "
+                                         "read-out's white angle noise must stay below N / sqrt(tau) for every "
+                                         "tau >= tau_min, sigma <= N sqrt(tau_min) / sqrt(3)", default=None,
+                                         nullable=True, schema=_quantity("arw", "an angle random walk"))
+    rate_noise_density: float | None = _f(_positive("rate_density"), "allowed rate noise density "
+                                          "[rad/s/sqrt(Hz)], the same figure as an angle random walk "
+                                          "(1 deg/h/sqrt(Hz) = 1/60 deg/sqrt(h))", default=None, nullable=True,
+                                          schema=_quantity("rate_density", "a rate noise density"))
+    tau_min: float | None = _f(_positive("time"), "shortest averaging time an angle random walk or rate noise "
+                               "density target holds from, at least 1/f_e [s] (default 1 s)", default=None,
+                               nullable=True, schema=_quantity("time", "a time"))
     level: Level = _f(_level, "'k sigma' or a two-sided coverage probability such as 0.9973",
                       default=_ONE_SIGMA, schema={"default": "1 sigma", "anyOf": [
                           {"type": "string", "pattern": r"^\s*[0-9.eE+-]+\s*(sigma|σ)\s*$"},
@@ -80,25 +95,51 @@ class Target:
     angle: str = _f(_choice("electrical", "rotation"),
                     "electrical: the seed's alpha; rotation: the case rotation psi, alpha = n K psi",
                     default="electrical", schema={"type": "string", "enum": ["electrical", "rotation"]})
+    #: the target keys as written (filled in by :func:`gyrocalc.spec.validate.resolve`,
+    #: which then puts a pure noise target's per-estimate sigma in ``angle_error``); not a key
+    given: tuple = field(default=(), repr=False, metadata={"internal": True})
 
     def _check(self):
         given = [k for k in TARGET_KEYS if getattr(self, k) is not None]
-        if len(given) != 1:
-            raise KeyedValueError(given[1] if given else "angle_error",
-                                  "give one target: " + ", ".join(TARGET_KEYS) +
-                                  (f"; got {' and '.join(given)}" if given else " (none given)"))
-        if given[0] != "angle_error" and self.level.k != 1.0:
-            raise KeyedValueError("level", f"a {given[0]} target is a 1-sigma figure; the level belongs to "
+        noise = [k for k in given if k != "angle_error"]
+        if not given:
+            raise KeyedValueError("angle_error", "give a target: angle_error, a noise target ("
+                                  + ", ".join(NOISE_KEYS) + ") or angle_error and one noise target (none given)")
+        if len(noise) > 1:
+            raise KeyedValueError(noise[1], "give one noise target beside angle_error: " + ", ".join(NOISE_KEYS)
+                                  + f"; got {' and '.join(noise)}")
+        if not target_accuracy(self) and self.level.k != 1.0:
+            raise KeyedValueError("level", f"a {noise[0]} target is a 1-sigma figure; the level belongs to "
                                   "target.angle_error", self.level.text)
+        if self.tau_min is not None and self.allan_deviation is not None:
+            raise KeyedValueError("tau_min", "an allan_deviation target keeps its own tau; tau_min is for an "
+                                  "angle_random_walk or rate_noise_density target",
+                                  format_quantity(self.tau_min, "s"))
         if self.angle_error is not None and self.angle_error >= math.pi:
             raise KeyedValueError("angle_error", f"must be below 180 deg (any angle is within 180 deg; "
                                   f"a bare number is in rad), got {math.degrees(self.angle_error):g} deg")
 
     @property
     def kind(self) -> str:
-        """Which target is given: one of :data:`TARGET_KEYS` (a noise target stays one after
-        :func:`resolve` has filled in its per-estimate ``angle_error``)."""
+        """The noise target given, else ``angle_error``: one of :data:`TARGET_KEYS` (a noise
+        target stays one after :func:`resolve` has filled in its per-estimate ``angle_error``)."""
         return target_kind(self)
+
+    @property
+    def noise_kind(self) -> str | None:
+        """The noise target given (one of :data:`NOISE_KEYS`), or None."""
+        k = target_kind(self)
+        return None if k == "angle_error" else k
+
+    @property
+    def accuracy(self) -> bool:
+        """Whether an angle_error (accuracy) target was written, alone or beside a noise target."""
+        return target_accuracy(self)
+
+    @property
+    def tau_min_s(self) -> float:
+        """The shortest averaging time of an ARW line: ``tau_min``, default 1 s. [s]"""
+        return target_tau_min(self)
 
     def per_estimate(self, estimate_rate_hz: float = math.nan) -> float:
         """The target as an angle error per estimate at ``level``, in the target's frame. [rad]"""
@@ -106,25 +147,51 @@ class Target:
 
 
 def target_kind(target) -> str:
-    """Which of :data:`TARGET_KEYS` a target gives."""
-    return next((k for k in TARGET_KEYS[1:] if getattr(target, k) is not None), "angle_error")
+    """The noise target a target gives (one of :data:`NOISE_KEYS`), else ``angle_error``."""
+    return next((k for k in NOISE_KEYS if getattr(target, k) is not None), "angle_error")
+
+
+def target_accuracy(target) -> bool:
+    """Whether a target (a section or its pydantic model) has an angle_error written."""
+    given = getattr(target, "given", ()) or tuple(k for k in TARGET_KEYS if getattr(target, k) is not None)
+    return "angle_error" in given
+
+
+def target_tau_min(target) -> float:
+    """A target's ``tau_min``, default 1 s. [s]"""
+    from ..gyro import DEFAULT_TAU_MIN
+
+    return DEFAULT_TAU_MIN if target.tau_min is None else target.tau_min
 
 
 def target_per_estimate(target, estimate_rate_hz: float = math.nan) -> float:
     """A target as an angle error per estimate at its level, in its frame. [rad]
 
-    A noise target becomes the 1-sigma error of one estimate for white angle noise at
-    the estimate rate (:func:`gyrocalc.gyro.target_sigma`).
+    The angle_error where one is written (beside a noise target too); a pure noise
+    target becomes the 1-sigma error of one estimate for white angle noise at the
+    estimate rate (:func:`noise_per_estimate`).
+    """
+    if target_accuracy(target) or target_kind(target) == "angle_error":
+        return target.angle_error
+    return noise_per_estimate(target, estimate_rate_hz)
+
+
+def noise_per_estimate(target, estimate_rate_hz: float = math.nan) -> float | None:
+    """A noise target as the 1-sigma error of one estimate, in its frame (None without one). [rad]
+
+    :func:`gyrocalc.gyro.target_sigma`: N_theta sqrt(f_e / 2), Q, sigma_Omega(tau) tau / sqrt(3),
+    or N sqrt(tau_min) / sqrt(3) for an angle random walk or rate noise density.
     """
     kind = target_kind(target)
     if kind == "angle_error":
-        return target.angle_error
+        return None
     from ..gyro import target_sigma
 
     if kind == "allan_deviation":
         return float(target_sigma("allan_deviation", target.allan_deviation.value,
                                   estimate_rate_hz=estimate_rate_hz, tau_s=target.allan_deviation.tau))
-    return float(target_sigma(kind, getattr(target, kind), estimate_rate_hz=estimate_rate_hz))
+    return float(target_sigma(kind, getattr(target, kind), estimate_rate_hz=estimate_rate_hz,
+                              tau_min_s=target_tau_min(target)))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -329,11 +396,24 @@ class Spec:
                                       f"gives {timing.samples_per_estimate:,} samples per estimate; sine "
                                       f"demodulation is modelled up to {MAX_SINE_SAMPLES:,} (limit "
                                       "MAX_SINE_SAMPLES)")
-        tkey = "target." + target_kind(self.target)
+        kind = target_kind(self.target)
+        tkey = "target." + kind
+        if kind in ("angle_random_walk", "rate_noise_density") and self.target.tau_min is not None:
+            tkey = "target.tau_min"
         try:
-            per_estimate = target_per_estimate(self.target, timing.estimate_rate_hz)
+            noise = noise_per_estimate(self.target, timing.estimate_rate_hz)
         except ValueError as exc:
             raise KeyedValueError(tkey, str(exc)) from None
+        accuracy = target_accuracy(self.target)
+        if accuracy and noise is not None:
+            noise_el = electrical_target(noise, self.target.angle, self.sensor.mode_number, self.sensor.angular_gain)
+            if noise_el >= UNIFORM_ANGLE_RMS:
+                raise KeyedValueError(tkey, f"makes the per-estimate noise target {math.degrees(noise_el):.4g} deg "
+                                      f"electrical, at least the error of a uniformly random angle "
+                                      f"({math.degrees(UNIFORM_ANGLE_RMS):.4g} deg rms): any reading meets it")
+        if accuracy:
+            tkey = "target.angle_error"
+        per_estimate = self.target.angle_error if accuracy else noise
         electrical = electrical_target(per_estimate, self.target.angle, self.sensor.mode_number,
                                        self.sensor.angular_gain)
         if electrical >= math.pi:
@@ -372,6 +452,13 @@ class Spec:
     def target_sigma_rad(self) -> float:
         """Allowed 1-sigma electrical-angle error, alpha* / k. [rad]"""
         return self.target_electrical_rad / self.target.level.k
+
+    @property
+    def noise_target_electrical_rad(self) -> float | None:
+        """The noise target as the 1-sigma electrical error of one estimate (None without one). [rad]"""
+        noise = noise_per_estimate(self.target, spec_timing(self).estimate_rate_hz)
+        return None if noise is None else electrical_target(noise, self.target.angle, self.sensor.mode_number,
+                                                            self.sensor.angular_gain)
 
     @property
     def reference_v(self) -> float:
@@ -449,6 +536,8 @@ def key_check(key: str):
     for i, name in enumerate(parts):
         f = next((f for f in fields(cls) if f.name == name), None)
         if f is None:
+            return None
+        if f.metadata.get("internal"):
             return None
         if "section" in f.metadata:
             cls = f.metadata["section"]

@@ -14,7 +14,7 @@ from ..errors import SpecError, UnitError
 from ..units import format_quantity
 from .document import SourceMap, apply_overrides, load_document
 from .fields import _noise_reference, plain_data
-from .sections import Spec, full_scale, reference, spec_timing, target_kind, target_per_estimate
+from .sections import TARGET_KEYS, Spec, full_scale, reference, spec_timing, target_kind, target_per_estimate
 
 
 class _NotFast(Exception):
@@ -25,7 +25,7 @@ def _build_fast(cls, data):
     """Validate a mapping against a section without pydantic; _NotFast on any doubt."""
     if not isinstance(data, dict):
         raise _NotFast
-    known = {f.name: f for f in fields(cls)}
+    known = {f.name: f for f in fields(cls) if not f.metadata.get("internal")}
     if any(k not in known for k in data):
         raise _NotFast
     kwargs = {}
@@ -173,7 +173,10 @@ def resolve(spec: Spec) -> Spec:
                         spec.front_end.gain, spec.amplitude.min, spec.amplitude.max)
         nf = (20.0 * math.log10(sigma / ref),)
     target = spec.target
-    if target_kind(target) != "angle_error":
+    if not target.given:
+        target = replace(target, given=tuple(k for k in TARGET_KEYS if getattr(target, k) is not None))
+    if target_kind(target) != "angle_error" and not target.accuracy:
+        # a pure noise target: its per-estimate sigma stands in for the angle error
         target = replace(target, angle_error=target_per_estimate(target, t.estimate_rate_hz))
     return replace(spec, adc=adc, noise_floor=nf, target=target)
 
