@@ -18,6 +18,16 @@ quantisation: :mod:`gyrocalc.budget`) and the systematic terms of
 - Each term's requirement is its unit's inverse: the largest parameter magnitude whose
   worst case over every angle and amplitude stays within its share.
 
+With a pure noise target (an angle noise density, Q, an Allan deviation, an angle random
+walk or a rate noise density) nothing is allocated: a static angle error e(alpha) does
+not enter an Allan deviation or an ARW (it cancels in the rate's differences while the
+angle stands still). The terms are reported instead (:func:`effects`): each one's peak
+angle error, and what it does under rotation: at a constant rate Omega the angle error
+changes as e'(alpha) d alpha/dt, a scale-factor error de/dalpha that averages out over
+a turn (the integral of e' over a period is zero); both are reported at their peaks.
+An angle_error target beside a noise target is budgeted as alone (this module), and the
+noise target is checked on the noise alone (:mod:`gyrocalc.point`: the tighter decides).
+
 A term marked ``calibrated`` states the requirement on the residual after calibration
 (gain and phase trimming); in a design block ``{value: ..., calibrated_to: ...}`` uses
 the residual.
@@ -34,8 +44,8 @@ import numpy as np
 
 from . import contributors as ct
 
-__all__ = ["TERMS", "DEFAULT_SHARE", "TermRequirement", "SystematicBudget", "window_of", "noise_share",
-           "noise_target", "allocate", "design_units", "injected", "combined_worst"]
+__all__ = ["TERMS", "DEFAULT_SHARE", "TermRequirement", "TermEffect", "SystematicBudget", "window_of", "noise_share",
+           "noise_target", "allocate", "effects", "unit_effect", "design_units", "injected", "combined_worst"]
 
 #: the systematic terms in report order (spec keys under ``systematics``, design keys)
 TERMS = ("gain_mismatch", "offset", "skew", "phase_error", "inl", "aperture_jitter")
@@ -90,6 +100,39 @@ class TermRequirement:
 
 
 @dataclass(frozen=True)
+class TermEffect:
+    """What a systematic term does to the angle, where it is not allocated (a noise target).
+
+    Attributes
+    ----------
+    name : str
+        The term (:data:`TERMS`).
+    magnitude : float
+        The parameter the effect is evaluated at, SI (a design's value, or one display
+        unit: 1 ppm, 1 µV, 1 ns, 1 mrad, 1 LSB, 1 ps). [ratio, V, s, rad, LSB]
+    unit : str
+        Display unit; ``per_unit`` SI per display unit.
+    angle_error_rad : float
+        Peak |e(alpha)| over every angle and amplitude A_min..A_max: a static angle error
+        (aperture jitter: its worst RMS, a random term). [rad, electrical]
+    scale_factor : float
+        Peak |de/dalpha|: under a constant rate the term is a scale-factor error of this
+        size at the worst angle, averaging to zero over a turn (NaN for aperture jitter,
+        whose error is random). [-]
+    random : bool
+        The term is random (aperture jitter): it adds to the read-out's noise.
+    """
+
+    name: str
+    magnitude: float
+    unit: str
+    per_unit: float
+    angle_error_rad: float
+    scale_factor: float
+    random: bool = False
+
+
+@dataclass(frozen=True)
 class SystematicBudget:
     """The allocation of a spec's target between the noise and the systematic terms.
 
@@ -107,6 +150,11 @@ class SystematicBudget:
     worst_rad, rms_rad : float
         Worst case and RMS over the angle of the terms together at their requirements
         (all signs +), at A_min; the worst case over signs is at most S*. [rad]
+    allocated : bool
+        False for a pure noise target: nothing is allocated (``terms`` is empty) and
+        ``effects`` reports each listed term.
+    effects : tuple of TermEffect
+        Each listed term's angle error and scale-factor error at one display unit.
     """
 
     share: float
@@ -116,6 +164,8 @@ class SystematicBudget:
     not_budgeted: tuple
     worst_rad: float
     rms_rad: float
+    allocated: bool = True
+    effects: tuple = ()
 
 
 def window_of(timing) -> ct.Window:
@@ -141,9 +191,10 @@ def noise_share(f, dithered: bool = True):
 
 
 def noise_target(spec, dithered: bool = True) -> float:
-    """The noise part's 1-sigma target: sigma* :func:`noise_share`. [rad]"""
+    """The noise part's 1-sigma target: sigma* :func:`noise_share` of an angle_error target
+    (sigma* itself for a pure noise target, against which nothing is allocated). [rad]"""
     sig = spec.target_sigma_rad
-    if not _listed(spec):
+    if not _listed(spec) or not spec.target.accuracy:
         return sig
     return sig * float(noise_share(spec.systematics.share, dithered))
 
@@ -190,6 +241,9 @@ def allocate(spec, *, adc_bits=None, dithered: bool = True) -> SystematicBudget:
     terms = _listed(spec)
     sig = spec.target_sigma_rad
     noise = noise_target(spec, dithered)
+    if terms and not spec.target.accuracy:
+        return SystematicBudget(0.0, 0.0, noise, (), tuple(t for t in TERMS if t not in terms), 0.0, 0.0,
+                                allocated=False, effects=effects(spec, adc_bits=adc_bits))
     if not terms:
         return SystematicBudget(0.0, 0.0, noise, (), TERMS, 0.0, 0.0)
     f = spec.systematics.share
@@ -221,6 +275,82 @@ def allocate(spec, *, adc_bits=None, dithered: bool = True) -> SystematicBudget:
     worst = float(summary.worst_rad[0]) if summary is not None else 0.0
     rms = float(summary.total_rms_rad[0]) if summary is not None else 0.0
     return SystematicBudget(f, s_star, noise, tuple(rows), tuple(t for t in TERMS if t not in terms), worst, rms)
+
+
+def unit_effect(unit, amplitudes_v, n: int = 4096) -> tuple:
+    """Peak |e(alpha)| and peak |de/dalpha| of a contributor unit over every angle and amplitude.
+
+    The slope is the central difference on ``n`` uniform angles of the period (its
+    relative error is below (2 pi / n)^2 / 6 for the terms' harmonics 1 to 4). A random
+    unit's angle error is its worst RMS, sqrt(mean^2 + variance), and its slope NaN.
+
+    Parameters
+    ----------
+    unit : contributor unit (:mod:`gyrocalc.contributors`)
+    amplitudes_v : array_like
+        Amplitudes at the ADC input. [V]
+    n : int
+        Angles in [0, 2 pi).
+
+    Returns
+    -------
+    angle_error_rad, scale_factor : float
+        [rad], [-]
+    """
+    amps = np.atleast_1d(np.asarray(amplitudes_v, dtype=float))[:, None]
+    step = 2.0 * math.pi / n
+    a = (np.arange(n) * step)[None, :]
+    e = np.broadcast_to(unit.error(a, amps), (amps.shape[0], n))
+    if unit.kind == "random":
+        return float(np.sqrt(np.max(e * e + unit.variance(a, amps)))), math.nan
+    slope = (np.roll(e, -1, axis=1) - np.roll(e, 1, axis=1)) / (2.0 * step)
+    return float(np.max(np.abs(e))), float(np.max(np.abs(slope)))
+
+
+def _amplitudes(spec) -> np.ndarray:
+    g = spec.front_end.gain
+    return g * np.geomspace(spec.amplitude.min, spec.amplitude.max, 9)
+
+
+def effects(spec, *, adc_bits=None, design=None) -> tuple:
+    """Each systematic term's angle error and scale-factor error (:class:`TermEffect`).
+
+    Parameters
+    ----------
+    spec : gyrocalc.spec.Spec
+    adc_bits : int, optional
+        The resolution, for the INL in LSB (without it the INL is left out).
+    design : gyrocalc.checks.Design, optional
+        A design block: its terms at their (measured or calibrated residual) values;
+        without it the terms the spec lists, each at one display unit.
+
+    Returns
+    -------
+    tuple of TermEffect
+    """
+    amps = _amplitudes(spec)
+    out = []
+    if design is not None:
+        for u in design_units(spec, design):
+            v = getattr(design, u.name)
+            mag = (math.hypot(v.channel_1, v.channel_2) if u.name == "offset" else abs(v.effective))
+            err, sf = unit_effect(u, amps)
+            _, shown, per = _SHOWN[u.name]
+            out.append(TermEffect(u.name, mag, shown, per, err, sf, u.kind == "random"))
+        return tuple(out)
+    window = window_of(spec.timing)
+    for t in _listed(spec):
+        _, shown, per = _SHOWN[t]
+        if t == "inl":
+            if adc_bits is None:
+                continue
+            magnitude = float(ct.inl_c3_from_peak_lsb(per, spec.full_scale_v, adc_bits - spec.adc.enob_loss))
+        else:
+            magnitude = per
+        u = _unit(t, spec, window, magnitude)
+        err, sf = unit_effect(u, amps)
+        out.append(TermEffect(t, per, shown, per, err, sf, u.kind == "random"))
+    return tuple(out)
 
 
 def design_units(spec, design) -> tuple:
