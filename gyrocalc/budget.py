@@ -519,6 +519,13 @@ class Requirements:
         Noise floor above which no ADC resolution meets the target. [dB]
     adc_bits_noiseless_front_end : int or None
         Bits needed if the front end added no noise (None if no finite number). [bit]
+
+    The gyro-level fields (``target_kind`` on) state the target as white angle noise in
+    the target's frame; ``target_decided_by`` says which target sets the noise's sigma
+    (``angle_error`` or the noise target), ``target_noise_sigma_rad`` is the noise
+    target per estimate, and ``target_angle_random_walk_rad_per_sqrt_s`` (and the same
+    as a rate noise density) the ARW line the target's white angle noise touches at
+    ``tau_min_s``.
     """
 
     target_angle_error_rad: float
@@ -549,11 +556,18 @@ class Requirements:
     target_angle_noise_density_rad_per_sqrt_hz: float | None = None
     target_angle_white_noise_rad: float | None = None
     target_allan_deviation_rad_per_s: float | None = None
+    target_noise_kind: str | None = None
+    target_decided_by: str = "angle_error"
+    target_noise_sigma_rad: float | None = None
+    tau_min_s: float = 1.0
+    target_angle_random_walk_rad_per_sqrt_s: float | None = None
+    target_rate_noise_density_rad_per_s_per_sqrt_hz: float | None = None
 
 
 #: gyro-level figures of each case, in the target's frame (Requirements.target_frame)
 GYRO_KEYS = ("achieved_angle_noise_density_rad_per_sqrt_hz", "achieved_angle_white_noise_rad",
-             "achieved_allan_deviation_rad_per_s")
+             "achieved_allan_deviation_rad_per_s", "achieved_angle_random_walk_rad_per_sqrt_s",
+             "achieved_rate_noise_density_rad_per_s_per_sqrt_hz")
 
 
 @dataclass(frozen=True)
@@ -607,6 +621,8 @@ class Case:
     achieved_angle_noise_density_rad_per_sqrt_hz: float | None = None
     achieved_angle_white_noise_rad: float | None = None
     achieved_allan_deviation_rad_per_s: float | None = None
+    achieved_angle_random_walk_rad_per_sqrt_s: float | None = None
+    achieved_rate_noise_density_rad_per_s_per_sqrt_hz: float | None = None
 
 
 @dataclass(frozen=True)
@@ -824,24 +840,38 @@ def _finite(x):
 
 
 def _chain_figures(spec, req, cases):
-    """The read-out timing and the gyro-level figures (target and achieved, target's frame)."""
+    """The read-out timing and the gyro-level figures (target and achieved, target's frame).
+
+    The target's figures are those of the noise target where one is given (else of the
+    angle_error target's sigma); ``target_decided_by`` names the target that sets the
+    noise's 1-sigma error.
+    """
     from .gyro import gyro_figures
+    from .systematics import noise_target
 
     t = spec.timing
     frame = spec.target.angle
-    tau = spec.target.allan_deviation.tau if spec.target.allan_deviation is not None else 1.0
     fe = t.estimate_rate_hz
+    tau_min = spec.target.tau_min_s
+    tau = spec.target.allan_deviation.tau if spec.target.allan_deviation is not None else tau_min
     if math.isfinite(fe):
-        tau = max(tau, 1.0 / fe)
+        tau, tau_min = max(tau, 1.0 / fe), max(tau_min, 1.0 / fe)
     kw = dict(estimate_rate_hz=fe, tau_s=tau, frame=frame, mode_number=spec.sensor.mode_number,
-              angular_gain=spec.sensor.angular_gain)
+              angular_gain=spec.sensor.angular_gain, tau_min_s=tau_min)
 
     def figures(sigma_el):
         f = gyro_figures(sigma_el, **kw)
         return (_finite(f.angle_noise_density_rad_per_sqrt_hz), _finite(f.angle_white_noise_rad),
-                _finite(f.allan_deviation_rad_per_s))
+                _finite(f.allan_deviation_rad_per_s), _finite(f.angle_random_walk_rad_per_sqrt_s),
+                _finite(f.rate_noise_density_rad_per_s_per_sqrt_hz))
 
-    tg = figures(spec.target_sigma_rad)
+    noise_el = spec.noise_target_electrical_rad
+    decided = spec.target.noise_kind or "angle_error"
+    if spec.target.accuracy and noise_el is not None:
+        # the noise target decides where it asks less than the angle_error's share
+        decided = spec.target.noise_kind if noise_el < noise_target(spec) else "angle_error"
+    tg = figures(spec.target_sigma_rad if noise_el is None else noise_el)
+    to_frame = (1.0 if frame != "rotation" else 1.0 / (spec.sensor.mode_number * spec.sensor.angular_gain))
     req = replace(req, target_kind=spec.target.kind, target_frame=frame, demodulation=t.scheme,
                   samples_per_estimate=t.samples_per_estimate, noise_gain=t.noise_gain,
                   sample_rate_hz=_finite(t.sample_rate_hz), carrier_hz=_finite(t.carrier_hz),
@@ -849,13 +879,17 @@ def _chain_figures(spec, req, cases):
                   processing_gain_db=_finite(t.processing_gain_db),
                   noise_density_input_v_per_sqrt_hz=spec.front_end.noise_density, allan_tau_s=tau,
                   target_angle_noise_density_rad_per_sqrt_hz=tg[0], target_angle_white_noise_rad=tg[1],
-                  target_allan_deviation_rad_per_s=tg[2])
+                  target_allan_deviation_rad_per_s=tg[2], target_noise_kind=spec.target.noise_kind,
+                  target_decided_by=decided,
+                  target_noise_sigma_rad=None if noise_el is None else noise_el * to_frame, tau_min_s=tau_min,
+                  target_angle_random_walk_rad_per_sqrt_s=tg[3], target_rate_noise_density_rad_per_s_per_sqrt_hz=tg[4])
     out = []
     for c in cases:
         if c.feasible and c.achieved_sigma_rad is not None:
             a = figures(c.achieved_sigma_rad)
             c = replace(c, achieved_angle_noise_density_rad_per_sqrt_hz=a[0], achieved_angle_white_noise_rad=a[1],
-                        achieved_allan_deviation_rad_per_s=a[2])
+                        achieved_allan_deviation_rad_per_s=a[2], achieved_angle_random_walk_rad_per_sqrt_s=a[3],
+                        achieved_rate_noise_density_rad_per_s_per_sqrt_hz=a[4])
         out.append(c)
     return req, out
 

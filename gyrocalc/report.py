@@ -263,7 +263,7 @@ def solution_table(sol, console) -> None:
     _print_case_notes(sol, console, view, notes)
     _adc_and_gyro(sol, console, view.ref, view.ang)
     if sol.systematics is not None:
-        systematics_table(sol, console, view.ang)
+        (systematics_table if sol.systematics.allocated else effects_table)(sol, console, view.ang)
 
 
 @dataclass(frozen=True)
@@ -535,13 +535,36 @@ def _chain_lines(req, ang) -> list[str]:
     fa = _frame_angle(req, ang)
     if req.target_kind != "angle_error" or req.estimate_rate_hz is not None:
         parts = []
+        if req.target_noise_sigma_rad is not None:
+            parts.append(f"σ = {fa(req.target_noise_sigma_rad)} per estimate")
         if req.target_angle_noise_density_rad_per_sqrt_hz is not None:
             parts.append(f"{_density(req.target_angle_noise_density_rad_per_sqrt_hz)}")
         parts.append(f"Q = {fa(req.target_angle_white_noise_rad)}")
         parts.append(f"ADEV({req.allan_tau_s:g} s) = {_rate(req.target_allan_deviation_rad_per_s)}")
+        parts.append(f"ARW {_arw(req.target_angle_random_walk_rad_per_sqrt_s)} from τ_min = {req.tau_min_s:g} s "
+                     f"(rate noise density {_rate_density(req.target_rate_noise_density_rad_per_s_per_sqrt_hz)})")
         out.append("[bold]target as white angle noise[/] " + ", ".join(parts)
                    + (" (rotation)" if req.target_frame == "rotation" else " (electrical)"))
+    if req.target_noise_kind is not None and req.target_angle_error_rad != req.target_noise_sigma_rad:
+        # an angle_error beside the noise target: each on its own contributors, the tighter decides
+        out.append(f"[bold]two targets[/] angle_error {fa(req.target_angle_error_rad)} ({req.target_level}) on the "
+                   f"noise and the systematic terms, {req.target_noise_kind} on the noise alone: the "
+                   f"{req.target_decided_by} target decides the noise's σ")
     return out
+
+
+def _arw(x) -> str:
+    """An angle random walk [rad/sqrt(s)] in deg/√h."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    return f"{math.degrees(x) * 60.0:.4g} deg/√h"
+
+
+def _rate_density(x) -> str:
+    """A rate noise density [rad/s/sqrt(Hz)] in deg/h/√Hz."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    return f"{math.degrees(x) * 3600.0:.4g} deg/h/√Hz"
 
 
 def _rate(x) -> str:
@@ -575,8 +598,9 @@ def _adc_and_gyro(sol, console, ref, ang) -> None:
         return
     fa = _frame_angle(req, ang)
     t = Table(show_header=True, header_style="bold", box=None, pad_edge=False, padding=(0, 1))
+    arw = f"ARW from\n{req.tau_min_s:g} s"
     for h in (f"floor\n{ref}", "per sample\nanalog", "ADC noise\ngiven", "ADC noise\nallowed",
-              "ADC SNR\n≥ dBFS", "ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", "Q", f"ADEV\n{req.allan_tau_s:g} s"):
+              "ADC SNR\n≥ dBFS", "ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", "Q", f"ADEV\n{req.allan_tau_s:g} s", arw):
         _col(t, h)
     for c in feasible:
         t.add_row(f"{c.noise_floor_db:.1f}", format_quantity(c.sample_noise_v, "V"),
@@ -584,14 +608,42 @@ def _adc_and_gyro(sol, console, ref, ang) -> None:
                   format_quantity(c.adc_noise_allowed_v, "V"), _n(c.adc_snr_required_db, ".1f"),
                   _n(c.adc_noise_density_allowed_db, ".1f"), _density(c.achieved_angle_noise_density_rad_per_sqrt_hz),
                   fa(c.achieved_angle_white_noise_rad) if c.achieved_angle_white_noise_rad is not None else "—",
-                  _rate(c.achieved_allan_deviation_rad_per_s))
+                  _rate(c.achieved_allan_deviation_rad_per_s), _arw(c.achieved_angle_random_walk_rad_per_sqrt_s))
     # narrow terminals: the NSD (the SNR per hertz), the angle noise density (Q per root
-    # hertz), the ADC noise given (an input) and the analog noise per sample go first
-    _print_table(t, console, drop=("ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", "ADC noise\ngiven",
+    # hertz), the ARW (the ADEV at tau_min), the ADC noise given (an input) and the
+    # analog noise per sample go first
+    _print_table(t, console, drop=("ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", arw, "ADC noise\ngiven",
                                    "per sample\nanalog"))
     console.print("[dim]ADC noise: per sample at the ADC input, beside the quantisation (SNR and NSD against a "
                   "full-scale sine); gyro figures: the achieved worst case as white angle noise at the estimate "
-                  "rate" + (", rotation" if req.target_frame == "rotation" else ", electrical") + "[/]")
+                  "rate" + (", rotation" if req.target_frame == "rotation" else ", electrical")
+                  + f"; ARW: the line N/√τ it stays below for every τ ≥ {req.tau_min_s:g} s (white angle noise "
+                  "falls as 1/τ, an ARW as 1/√τ)[/]")
+
+
+def effects_table(sol, console, ang) -> None:
+    """The systematic terms under a pure noise target: reported, not allocated."""
+    from rich.table import Table
+
+    b = sol.systematics
+    req = sol.requirements
+    kind = req.target_kind.replace("_", " ")
+    console.print(f"[bold]systematic terms[/] not allocated: a static angle error does not enter "
+                  f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} target (it cancels in the rate's differences); "
+                  "each term at one unit:")
+    t = Table(show_header=True, header_style="bold", box=None, pad_edge=False, padding=(0, 1))
+    _col(t, "term", "left")
+    _col(t, "at")
+    _col(t, "angle error\nelectrical")
+    _col(t, "scale factor\nppm, peak")
+    for e in b.effects:
+        t.add_row(e.name, f"{e.magnitude / e.per_unit:g} {e.unit}", ang(e.angle_error_rad)
+                  + (" rms" if e.random else ""), "random" if e.random else f"{e.scale_factor * 1e6:.4g}")
+    _print_table(t, console)
+    console.print("[dim]angle error: the peak over every angle and A_min..A_max; under a constant rate a term "
+                  "e(α) is a scale-factor error de/dα (peak shown) that averages out over a turn; aperture jitter "
+                  "is random and adds to the noise"
+                  + ("; the INL needs the bits: none is feasible" if "inl" in b.not_budgeted else "") + "[/]")
 
 
 _METHOD_LABEL = {
