@@ -656,6 +656,12 @@ class Solution:
                            "unit": t.unit, "share_fraction": t.share_fraction, "share_rad": t.share_rad,
                            "calibrated": t.calibrated, "inl_c3_per_v2": t.inl_c3_per_v2} for t in b.terms],
             }
+            if not b.allocated:      # a pure noise target: the terms reported, not allocated
+                out["systematics"]["allocated"] = False
+                out["systematics"]["effects"] = [
+                    {"name": e.name, "magnitude": e.magnitude, "unit": e.unit, "unit_si_per": e.per_unit,
+                     "angle_error_rad": e.angle_error_rad, "scale_factor": e.scale_factor, "random": e.random}
+                    for e in b.effects]
         return out
 
 

@@ -530,7 +530,7 @@ def check_design(spec: Spec, design: Design, *, source: str = "") -> DesignRepor
     DesignReport
     """
     fw = _forward(spec, design)
-    results = [_angle_check(spec, design, fw), _clipping_check(spec, fw), _linear_check(fw)]
+    results = [*_target_checks(spec, design, fw), _clipping_check(spec, fw), _linear_check(fw)]
     results.extend(_term_checks(spec, design, design.adc_bits))
     return DesignReport(source, tuple(results), fw.noise_v, "linear" if fw.linear_ok else "exact")
 
@@ -552,18 +552,79 @@ class _NoiseVariance:
         return (s1q * u2 * u2 + s2q * u1 * u1 - 2.0 * r * c * n * n * u1 * u2) / amp ** 4
 
 
+def _noise_part(fw: _Forward) -> tuple:
+    """The noise's worst-case 1-sigma error [rad] and how it was computed (text)."""
+    noise_part = fw.quantiser_rad if fw.linear_ok else fw.rms_exact_rad * fw.factor
+    how = "" if fw.linear_ok else (f" (exact statistics: the linear model is off by "
+                                   f"{100 * fw.departure:.3g} %, so the exact RMS is used)")
+    if not fw.dithered:
+        how += (f"; the noise ({fw.per_sample_v / fw.lsb_v:.2g} LSB per sample) does not dither the quantiser, so "
+                f"the error is that of the real quantiser, {fw.factor:.3g} times the LSB/sqrt(12) model's")
+    return noise_part, how
+
+
+def _target_checks(spec: Spec, design: Design, fw: _Forward) -> list:
+    """1. The angle_error target (noise and systematic terms) and the noise target (the noise alone)."""
+    out = [_angle_check(spec, design, fw)] if spec.target.accuracy else []
+    if spec.target.noise_kind is not None:
+        out.append(_noise_check(spec, design, fw))
+    return out
+
+
+def _noise_check(spec: Spec, design: Design, fw: _Forward) -> CheckResult:
+    """1. The noise target, on the read-out's white angle noise alone, in the target's own unit.
+
+    A static angle error (the systematic terms) does not enter an Allan deviation or an
+    ARW; a random term (aperture jitter) is noise and counts.
+    """
+    from .gyro import TARGET_FIGURES, gyro_figures
+
+    t = spec.target
+    kind = t.noise_kind
+    noise_part, how = _noise_part(fw)
+    random_units = [u for u in _design_terms(spec, design) if u.kind == "random"]
+    if random_units:
+        total, _, _ = _with_terms(spec, fw, random_units)
+        noise_part = max(noise_part, total)
+        how += f"; with the design's {', '.join(u.name for u in random_units)} (random: noise)"
+    fe = spec.timing.estimate_rate_hz
+    tau_min = t.tau_min_s
+    tau = t.allan_deviation.tau if t.allan_deviation is not None else tau_min
+    if math.isfinite(fe):
+        tau, tau_min = max(tau, 1.0 / fe), max(tau_min, 1.0 / fe)
+    kw = dict(estimate_rate_hz=fe, tau_s=tau, frame=t.angle, mode_number=spec.sensor.mode_number,
+              angular_gain=spec.sensor.angular_gain, tau_min_s=tau_min)
+    got = gyro_figures(noise_part, **kw)
+    allowed = gyro_figures(spec.noise_target_electrical_rad, **kw)
+    field_name, unit, per = TARGET_FIGURES[kind]
+    scale = 10.0 ** (design.margin / 20.0)
+    value = float(getattr(got, field_name)) / per
+    limit = float(getattr(allowed, field_name)) / per / scale
+    ok = value <= limit * (1 + 1e-12)
+    rot = " rotation" if t.angle == "rotation" else " electrical"
+    forms = (f"σ = {format_angle(float(got.sigma_rad))} per estimate, "
+             + (f"{float(got.angle_noise_density_rad_per_sqrt_hz) / (math.pi / 648000):.4g} arcsec/√Hz, "
+                if math.isfinite(float(got.angle_noise_density_rad_per_sqrt_hz)) else "")
+             + f"ADEV({tau:g} s) = {math.degrees(float(got.allan_deviation_rad_per_s)) * 3600:.4g} deg/h, "
+             f"ARW {math.degrees(float(got.angle_random_walk_rad_per_sqrt_s)) * 60:.4g} deg/√h from "
+             f"τ_min = {tau_min:g} s")
+    req = (f"the {kind} target {limit * scale:.4g} {unit}"
+           + (f" less {design.margin:g} dB margin = {limit:.4g} {unit}" if design.margin else ""))
+    return CheckResult(
+        kind, ok, value, limit, _ratio_db(limit, value), unit,
+        f"worst-case white angle noise over every angle and A_min..A_max = "
+        f"{format_quantity(spec.amplitude.min, 'V')}..{format_quantity(spec.amplitude.max, 'V')}: {value:.4g} {unit}"
+        f"{rot} ({forms}) {'<=' if ok else '>'} {req}; the systematic terms do not enter it{how}")
+
+
 def _angle_check(spec: Spec, design: Design, fw: _Forward) -> CheckResult:
     """1. The angle error, through the real quantiser (exact in every noise regime)."""
     k = spec.target.level.k
     target = spec.target_electrical_rad
     limit = target / 10.0 ** (design.margin / 20.0)
-    noise_part = fw.quantiser_rad if fw.linear_ok else fw.rms_exact_rad * fw.factor
+    noise_part, how = _noise_part(fw)
+    how = how.replace("so the exact RMS", "so k times the exact RMS")
     achieved = k * noise_part
-    how = "" if fw.linear_ok else (f" (exact statistics: the linear model is off by "
-                                   f"{100 * fw.departure:.3g} %, so k times the exact RMS is used)")
-    if not fw.dithered:
-        how += (f"; the noise ({fw.per_sample_v / fw.lsb_v:.2g} LSB per sample) does not dither the quantiser, so "
-                f"the error is that of the real quantiser, {fw.factor:.3g} times the LSB/sqrt(12) model's")
     units = _design_terms(spec, design)
     if units:
         total, total_rms, combined = _with_terms(spec, fw, units)
@@ -640,6 +701,8 @@ def _term_checks(spec, design, bits) -> list:
     given = [t for t in TERMS if getattr(design, t) is not None]
     if not given:
         return []
+    if not spec.target.accuracy:
+        return _term_effects(spec, design)
     budget = allocate(spec, adc_bits=bits) if spec.systematics is not None else None
     rows = {r.name: r for r in budget.terms} if budget is not None else {}
     out = []
@@ -670,4 +733,27 @@ def _term_checks(spec, design, bits) -> list:
             f"{t} {shown_v} {'<=' if ok else '>'} its requirement {shown_r} "
             f"({100 * row.share_fraction:.1f} % of the systematic budget)"
             + (" (a residual after calibration)" if row.calibrated else "")))
+    return out
+
+
+def _term_effects(spec, design) -> list:
+    """Under a pure noise target: each design term's angle error and scale-factor error, reported (passing)."""
+    from .systematics import effects
+
+    out = []
+    kind = spec.target.noise_kind.replace("_", " ")
+    for e in effects(spec, design=design):
+        if e.random:
+            what = f"random, counted in the {spec.target.noise_kind} check (worst RMS {format_angle(e.angle_error_rad)})"
+        else:
+            what = (f"not allocated against the {kind} target (a static angle error does not enter it): angle "
+                    f"error up to {format_angle(e.angle_error_rad)} electrical, "
+                    + (f"under rotation a scale-factor error up to {e.scale_factor * 1e6:.4g} ppm that averages "
+                       "out over a turn" if e.scale_factor > 1e-9 * max(e.angle_error_rad, 1e-300) else
+                       "the same at every angle (no scale-factor error)"))
+        shown = (format_quantity(e.magnitude, "V" if e.unit == "µV" else "s") if e.unit in ("µV", "ns", "ps")
+                 else f"{e.magnitude / e.per_unit:.4g} {e.unit}")
+        unit, per = (("V" if e.unit == "µV" else "s"), 1.0) if e.unit in ("µV", "ns", "ps") else (e.unit, e.per_unit)
+        out.append(CheckResult(f"term_{e.name}", True, e.magnitude / per, math.inf, math.inf, unit,
+                               f"{e.name} {shown}: {what}"))
     return out

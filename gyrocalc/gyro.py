@@ -111,6 +111,8 @@ __all__ = [
     "gyro_figures",
     "target_sigma",
     "TARGET_KINDS",
+    "TARGET_FIGURES",
+    "DEFAULT_TAU_MIN",
 ]
 
 _SQRT3 = math.sqrt(3.0)
@@ -122,6 +124,16 @@ TARGET_KINDS: dict[str, str] = {
     "allan_deviation": "rate",
     "angle_random_walk": "arw",
     "rate_noise_density": "rate_density",
+}
+
+_DEG = math.pi / 180.0
+#: noise target kind -> (its GyroFigures field, display unit, SI per display unit)
+TARGET_FIGURES: dict[str, tuple[str, str, float]] = {
+    "angle_noise_density": ("angle_noise_density_rad_per_sqrt_hz", "arcsec/√Hz", _DEG / 3600.0),
+    "angle_white_noise": ("angle_white_noise_rad", "arcsec", _DEG / 3600.0),
+    "allan_deviation": ("allan_deviation_rad_per_s", "deg/h", _DEG / 3600.0),
+    "angle_random_walk": ("angle_random_walk_rad_per_sqrt_s", "deg/√h", _DEG / 60.0),
+    "rate_noise_density": ("rate_noise_density_rad_per_s_per_sqrt_hz", "deg/h/√Hz", _DEG / 3600.0),
 }
 
 #: the shortest averaging time an ARW line is to hold from, by default [s]

@@ -609,10 +609,10 @@ def _adc_and_gyro(sol, console, ref, ang) -> None:
                   _n(c.adc_noise_density_allowed_db, ".1f"), _density(c.achieved_angle_noise_density_rad_per_sqrt_hz),
                   fa(c.achieved_angle_white_noise_rad) if c.achieved_angle_white_noise_rad is not None else "—",
                   _rate(c.achieved_allan_deviation_rad_per_s), _arw(c.achieved_angle_random_walk_rad_per_sqrt_s))
-    # narrow terminals: the NSD (the SNR per hertz), the angle noise density (Q per root
-    # hertz), the ARW (the ADEV at tau_min), the ADC noise given (an input) and the
+    # narrow terminals: the NSD (the SNR per hertz), the ARW (the ADEV at tau_min), the
+    # angle noise density (Q per root hertz), the ADC noise given (an input) and the
     # analog noise per sample go first
-    _print_table(t, console, drop=("ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", arw, "ADC noise\ngiven",
+    _print_table(t, console, drop=("ADC NSD\n≤ dBFS/Hz", arw, "angle noise\ndensity", "ADC noise\ngiven",
                                    "per sample\nanalog"))
     console.print("[dim]ADC noise: per sample at the ADC input, beside the quantisation (SNR and NSD against a "
                   "full-scale sine); gyro figures: the achieved worst case as white angle noise at the estimate "
@@ -740,13 +740,27 @@ def simulate_table(data: dict, console) -> None:
                   "—" if w is None else ("[green]" if w >= 0.95 else "[yellow]") + f"{100 * w:.1f} %[/]")
     # narrow terminals: the RMS over angles (predicted, then simulated), then the worst angle
     _print_table(t, console, drop=(over[1], over[0], "worst\nangle deg"))
-    colour = {"meets": "green", "misses": "red", "inconclusive": "yellow"}[data["verdict"]]
-    tu, tp = _angle_unit(data["target_angle_error_rad"])
-    console.print(
-        f"[{colour}]{data['verdict']}[/] the target {data['target_angle_error_rad'] / tp:.4g} {tu} "
-        f"({data['target_level']}, electrical): simulated worst case "
-        f"{_n(data['achieved_angle_error_rad'], '.4g', tp, scale)} ± {_n(data['achieved_se_rad'], '.2g', tp, scale)} {tu}"
-        + (" (within 2 standard errors: run more --trials)" if data["verdict"] == "inconclusive" else ""))
+    colour = {"meets": "green", "misses": "red", "inconclusive": "yellow"}
+    more = " (within 2 standard errors: run more --trials)"
+    noise = data.get("noise_target")
+    accuracy = data.get("accuracy_verdict", data["verdict"] if noise is None else None)
+    if accuracy is not None:
+        tu, tp = _angle_unit(data["target_angle_error_rad"])
+        console.print(
+            f"[{colour[accuracy]}]{accuracy}[/] the target {data['target_angle_error_rad'] / tp:.4g} {tu} "
+            f"({data['target_level']}, electrical): simulated worst case "
+            f"{_n(data['achieved_angle_error_rad'], '.4g', tp, scale)} ± {_n(data['achieved_se_rad'], '.2g', tp, scale)}"
+            f" {tu}" + (more if accuracy == "inconclusive" else ""))
+    if noise is not None:
+        v, unit = data["noise_verdict"], data["noise_target_unit"]
+        console.print(
+            f"[{colour[v]}]{v}[/] the {noise} target {data['noise_target_value']:.4g} {unit} "
+            f"({data.get('noise_target_frame') or 'electrical'}): simulated worst-case white angle noise "
+            f"{data['achieved_noise_value']:.4g} ± {data['achieved_noise_se_value']:.2g} {unit}"
+            + (" (the injected terms' static error left out: it does not enter a noise target)"
+               if data.get("systematics") else "") + (more if v == "inconclusive" else ""))
+        if accuracy is not None:
+            console.print(f"[{colour[data['verdict']]}]{data['verdict']}[/] both targets")
     if data["clipped_fraction"] > 0:
         console.print(f"[red]clipping[/] in {100 * data['clipped_fraction']:.3g} % of samples")
 
@@ -793,6 +807,16 @@ def _fmt_value(value: float, unit: str) -> str:
     return format_quantity(value, unit)
 
 
+def _said(c, method: str) -> bool:
+    """Whether a passing check's line is printed under the table: the exact statistics'
+    angle error, a noise target's forms, a systematic term reported under a noise target."""
+    from .gyro import TARGET_FIGURES
+
+    return ((c.name == "angle_error" and method != "linear") or c.name in TARGET_FIGURES
+            or (c.name.startswith("term_") and not math.isfinite(c.limit)
+                and "not budgeted in the spec" not in c.message))
+
+
 def check_table(reports, console) -> None:
     """Render design reports on a rich console: one row per check."""
     from rich.table import Table
@@ -812,7 +836,7 @@ def check_table(reports, console) -> None:
                       fmt_db(c.margin_db))
         _print_table(t, console, drop=("margin",))  # narrow terminals: the margin (from value and limit)
         for c in rep.checks:
-            if not c.passed or (c.name == "angle_error" and rep.method != "linear"):
+            if not c.passed or _said(c, rep.method):
                 # wrapped at words on a terminal; one line when piped (the console soft-wraps)
                 console.print(f"  [red]✗[/] {c.name}: {c.message}" if not c.passed else f"  {c.name}: {c.message}")
     failed = sum(not r.passed for r in reports)

@@ -100,6 +100,18 @@ class Simulation:
         One row per amplitude: worst angle, simulated and predicted RMS, agreement.
     warnings : tuple of str
         What the caller should say (clipping).
+    noise_target : str or None
+        The noise target given (``allan_deviation``, ``angle_random_walk``, ...), or None.
+    noise_target_value, noise_target_unit : float or None, str or None
+        The noise target in its own unit, in its frame (``noise_target_frame``:
+        ``rotation`` or ``electrical``).
+    achieved_noise_value, achieved_noise_se_value : float or None
+        The simulated worst-case white angle noise (the injected systematic terms' static
+        error taken out: it does not enter a noise target) as the target's figure, and
+        its standard error, in ``noise_target_unit``.
+    noise_verdict, accuracy_verdict : str or None
+        The verdict on each target given; ``verdict`` is ``misses`` where one misses,
+        ``meets`` where all meet, else ``inconclusive``.
     """
 
     source: str
@@ -125,6 +137,14 @@ class Simulation:
     clipped_fraction: float
     amplitudes: tuple
     warnings: tuple
+    noise_target: str | None = None
+    noise_target_value: float | None = None
+    noise_target_unit: str | None = None
+    achieved_noise_value: float | None = None
+    achieved_noise_se_value: float | None = None
+    noise_verdict: str | None = None
+    accuracy_verdict: str | None = None
+    noise_target_frame: str | None = None
 
     def as_dict(self) -> dict:
         """The JSON/YAML mapping (sequences as lists), in the order of the fields."""
@@ -210,7 +230,7 @@ def simulate(spec, design=None, options: SimulateOptions = SimulateOptions(), *,
     res = _samples(ch, grid, options, progress)
     pred = _predicted(ch, grid.amplitudes_v[:, None], grid.angles_rad[None, :])
     rows = _rows(grid, res, pred, spec.front_end.gain)
-    return _result(spec, ch, rows, res, source=source, options=options)
+    return _result(spec, ch, rows, res, source=source, options=options, grid=grid)
 
 
 def _check_limits(spec, options: SimulateOptions, adc_bits, where) -> None:
@@ -404,8 +424,49 @@ def _verdict(achieved: float, se: float, target: float) -> str:
     return "inconclusive"
 
 
-def _result(spec, ch: _Chain, rows: list, res, *, source: str, options: SimulateOptions) -> Simulation:
-    """The :class:`Simulation`: the chain, the rows and the verdict at the target's level."""
+def _noise_only(ch: _Chain, rows: list, res, grid: _Grid) -> tuple:
+    """The simulated worst case of the noise alone and its standard error (k = 1). [rad]
+
+    Without injected systematic terms: the rows' worst RMS. With them: the RMS over the
+    trials with the terms' static error (first order, :mod:`gyrocalc.contributors`) taken
+    out of the mean (a static angle error does not enter a noise target), worst over
+    every simulated amplitude and angle (the grid's worst angles were searched for the
+    total error, so every angle is looked at).
+    """
+    from .contributors import combined_error
+
+    static = [u for u in ch.units if u.kind != "random"]
+    if not static:
+        top = max(rows, key=lambda row: row["worst_rms_rad"])
+        return top["worst_rms_rad"], top["worst_rms_se_rad"]
+    d = res.mean_rad - combined_error(static, grid.angles_rad[None, :], grid.amplitudes_v[:, None])
+    rms = np.sqrt(d * d + res.std_rad ** 2)
+    i, j = np.unravel_index(int(np.argmax(rms)), rms.shape)
+    return float(rms[i, j]), float(res.rms_se_rad[i, j])
+
+
+def _noise_figures(spec, sigma_el: float, se_el: float) -> tuple:
+    """The noise target, the simulated noise as its figure and the standard error, in its unit."""
+    from .gyro import TARGET_FIGURES, gyro_figures
+
+    t = spec.target
+    fe = spec.timing.estimate_rate_hz
+    tau_min = t.tau_min_s
+    tau = t.allan_deviation.tau if t.allan_deviation is not None else tau_min
+    if math.isfinite(fe):
+        tau, tau_min = max(tau, 1.0 / fe), max(tau_min, 1.0 / fe)
+    field_name, unit, per = TARGET_FIGURES[t.noise_kind]
+    kw = dict(estimate_rate_hz=fe, tau_s=tau, frame=t.angle, mode_number=spec.sensor.mode_number,
+              angular_gain=spec.sensor.angular_gain, tau_min_s=tau_min)
+
+    def fig(x):
+        return float(getattr(gyro_figures(x, **kw), field_name)) / per if x > 0 else 0.0
+
+    return fig(spec.noise_target_electrical_rad), fig(sigma_el), fig(se_el), unit
+
+
+def _result(spec, ch: _Chain, rows: list, res, *, source: str, options: SimulateOptions, grid: _Grid) -> Simulation:
+    """The :class:`Simulation`: the chain, the rows and the verdict on each target given."""
     k = spec.target.level.k
     top = max(rows, key=lambda row: row["worst_rms_rad"])
     achieved, se = k * top["worst_rms_rad"], k * top["worst_rms_se_rad"]
@@ -414,6 +475,19 @@ def _result(spec, ch: _Chain, rows: list, res, *, source: str, options: Simulate
     if res.clipped_fraction > 0:
         warnings.append(f"{100 * res.clipped_fraction:.3g} % of the samples clipped at full scale")
     step, per_sample = ch.lsb_v, ch.noise_per_sample_v
+    noise = dict(noise_target=spec.target.noise_kind)
+    verdicts = []
+    if spec.target.accuracy:
+        noise["accuracy_verdict"] = _verdict(achieved, se, target)
+        verdicts.append(noise["accuracy_verdict"])
+    if spec.target.noise_kind is not None:
+        limit, value, value_se, unit = _noise_figures(spec, *_noise_only(ch, rows, res, grid))
+        noise.update(noise_target_value=limit, noise_target_unit=unit, achieved_noise_value=value,
+                     achieved_noise_se_value=value_se, noise_verdict=_verdict(value, value_se, limit),
+                     noise_target_frame=spec.target.angle)
+        verdicts.append(noise["noise_verdict"])
+    verdict = ("misses" if "misses" in verdicts else "meets" if all(v == "meets" for v in verdicts)
+               else "inconclusive")
     return Simulation(
         source=source, adc_bits=int(ch.adc_bits), noise_floor_db=ch.noise_floor_db, noise_v=ch.noise_v,
         lsb_v=step, quantisation_noise_v=ch.quantisation_noise_v, noise_per_sample_lsb=per_sample / step,
@@ -421,5 +495,5 @@ def _result(spec, ch: _Chain, rows: list, res, *, source: str, options: Simulate
         adc_noise_v=ch.adc_noise_v, systematics=tuple(u.name for u in ch.units),
         dithered=bool(per_sample >= 0.5 * step), angles=options.angles, trials=options.trials,
         seed=options.seed, target_angle_error_rad=target, target_level=spec.target.level.text,
-        achieved_angle_error_rad=achieved, achieved_se_rad=se, verdict=_verdict(achieved, se, target),
-        clipped_fraction=float(res.clipped_fraction), amplitudes=tuple(rows), warnings=tuple(warnings))
+        achieved_angle_error_rad=achieved, achieved_se_rad=se, verdict=verdict,
+        clipped_fraction=float(res.clipped_fraction), amplitudes=tuple(rows), warnings=tuple(warnings), **noise)
