@@ -4,9 +4,11 @@
 #   # yaml-language-server: $schema=spec.schema.json
 # at the top of this file. Every key: `gyrocalc schema` and the README's "The spec".
 
-# The angle-accuracy target, per envelope estimate. Instead of angle_error a gyro-level
-# figure may be given (angle_noise_density, angle_white_noise or allan_deviation with
-# {value, tau}); those need the read-out timing below.
+# The angle-accuracy target, per envelope estimate. Instead of angle_error (or beside it)
+# a gyro noise target may be given: angle_noise_density, angle_white_noise,
+# allan_deviation {value, tau}, angle_random_walk ('0.01 deg/sqrt(h)', from tau_min, 1 s by
+# default) or rate_noise_density ('0.6 deg/h/sqrt(Hz)'); those need the read-out timing
+# below, and the systematic terms are not allocated against them.
 target:
   angle_error: 0.01 deg        # deg, arcmin, arcsec, rad, mrad, urad
   level: 1 sigma               # '3 sigma' or a two-sided coverage such as 0.9973
