@@ -109,8 +109,8 @@ class Target:
             raise KeyedValueError(noise[1], "give one noise target beside angle_error: " + ", ".join(NOISE_KEYS)
                                   + f"; got {' and '.join(noise)}")
         if not target_accuracy(self) and self.level.k != 1.0:
-            raise KeyedValueError("level", f"a {noise[0]} target is a 1-sigma figure; the level belongs to "
-                                  "target.angle_error", self.level.text)
+            raise KeyedValueError("level", f"{'an' if noise[0][0] in 'aeiou' else 'a'} {noise[0]} target is a "
+                                  "1-sigma figure; the level belongs to target.angle_error", self.level.text)
         if self.tau_min is not None and self.allan_deviation is not None:
             raise KeyedValueError("tau_min", "an allan_deviation target keeps its own tau; tau_min is for an "
                                   "angle_random_walk or rate_noise_density target",
