@@ -28,6 +28,13 @@ R = [[1, r c], [r c, c^2]] (see :mod:`gyrocalc.budget`). The checks:
     noise does not dither the quantiser) must not exceed target / 10^(margin/20). When
     the ``linear_model`` check fails, the exact statistics' RMS (seed (3), (4)) times
     the real quantiser's factor over LSB/sqrt(12) is used.
+a noise target's check (``allan_deviation``, ``angle_random_walk``, ...)
+    Named after the target's key, in its own unit (rotation where the target is): the
+    same worst case of the noise alone (k = 1), a random term (aperture jitter) counted,
+    as that figure of white angle noise (:mod:`gyrocalc.gyro`), against the target less
+    the margin. A static term does not enter it: with a noise target alone each of the
+    design's terms is reported (its angle error and scale-factor error) and passes; with
+    ``angle_error`` beside the noise target the ``angle_error`` check is as above.
 ``clipping``
     G A_max + 4.5 n sqrt(M) <= FS: the largest signal plus 4.5 standard deviations of
     the per-sample analog noise (exceeded with probability 7e-6 per sample on one side)
@@ -71,7 +78,7 @@ from .units import check_level_db, format_angle, format_quantity, parse_quantity
 __all__ = ["Design", "CheckResult", "DesignReport", "CHECKS", "CLIP_SIGMAS", "LINEAR_TOLERANCE",
            "load_design", "check_design", "design_from_mapping"]
 
-#: checks in report order
+#: checks in report order (a noise target's check, named after its key, follows angle_error)
 CHECKS = ("angle_error", "clipping", "linear_model")
 #: largest relative departure of the exact statistics from the linear model
 LINEAR_TOLERANCE = 0.01
