@@ -643,7 +643,8 @@ def effects_table(sol, console, ang) -> None:
     console.print("[dim]angle error: the peak over every angle and A_min..A_max; under a constant rate a term "
                   "e(α) is a scale-factor error de/dα (peak shown) that averages out over a turn; aperture jitter "
                   "is random and adds to the noise"
-                  + ("; the INL needs the bits: none is feasible" if "inl" in b.not_budgeted else "") + "[/]")
+                  + ("; the INL (in LSB) needs the bits: no case is feasible"
+                     if "inl" not in b.not_budgeted and all(e.name != "inl" for e in b.effects) else "") + "[/]")
 
 
 _METHOD_LABEL = {
