@@ -609,12 +609,13 @@ def _noise_check(spec: Spec, design: Design, fw: _Forward) -> CheckResult:
     limit = float(getattr(allowed, field_name)) / per / scale
     ok = value <= limit * (1 + 1e-12)
     rot = " rotation" if t.angle == "rotation" else " electrical"
-    forms = (f"σ = {format_angle(float(got.sigma_rad))} per estimate, "
+    forms = (f"σ = Q = {format_angle(float(got.sigma_rad))} per estimate, "
              + (f"{float(got.angle_noise_density_rad_per_sqrt_hz) / (math.pi / 648000):.4g} arcsec/√Hz, "
                 if math.isfinite(float(got.angle_noise_density_rad_per_sqrt_hz)) else "")
              + f"ADEV({tau:g} s) = {math.degrees(float(got.allan_deviation_rad_per_s)) * 3600:.4g} deg/h, "
              f"ARW {math.degrees(float(got.angle_random_walk_rad_per_sqrt_s)) * 60:.4g} deg/√h from "
-             f"τ_min = {tau_min:g} s")
+             f"τ_min = {tau_min:g} s = {math.degrees(float(got.rate_noise_density_rad_per_s_per_sqrt_hz)) * 3600:.4g} "
+             "deg/h/√Hz")
     req = (f"the {kind} target {limit * scale:.4g} {unit}"
            + (f" less {design.margin:g} dB margin = {limit:.4g} {unit}" if design.margin else ""))
     return CheckResult(
