@@ -268,7 +268,7 @@ def solution_table(sol, console) -> None:
     allocation_table(sol, console, view)
     _adc_and_gyro(sol, console, view.ref, view.ang)
     if sol.systematics is not None:
-        systematics_table(sol, console, view.ang)
+        (systematics_table if sol.systematics.allocated else effects_table)(sol, console, view.ang)
 
 
 @dataclass(frozen=True)
@@ -627,13 +627,36 @@ def _chain_lines(req, ang) -> list[str]:
     fa = _frame_angle(req, ang)
     if req.target_kind != "angle_error" or req.estimate_rate_hz is not None:
         parts = []
+        if req.target_noise_sigma_rad is not None:
+            parts.append(f"σ = {fa(req.target_noise_sigma_rad)} per estimate")
         if req.target_angle_noise_density_rad_per_sqrt_hz is not None:
             parts.append(f"{_density(req.target_angle_noise_density_rad_per_sqrt_hz)}")
         parts.append(f"Q = {fa(req.target_angle_white_noise_rad)}")
         parts.append(f"ADEV({req.allan_tau_s:g} s) = {_rate(req.target_allan_deviation_rad_per_s)}")
+        parts.append(f"ARW {_arw(req.target_angle_random_walk_rad_per_sqrt_s)} from τ_min = {req.tau_min_s:g} s "
+                     f"(rate noise density {_rate_density(req.target_rate_noise_density_rad_per_s_per_sqrt_hz)})")
         out.append("[bold]target as white angle noise[/] " + ", ".join(parts)
                    + (" (rotation)" if req.target_frame == "rotation" else " (electrical)"))
+    if req.target_noise_kind is not None and req.target_angle_error_rad != req.target_noise_sigma_rad:
+        # an angle_error beside the noise target: each on its own contributors, the tighter decides
+        out.append(f"[bold]two targets[/] angle_error {fa(req.target_angle_error_rad)} ({req.target_level}) on the "
+                   f"noise and the systematic terms, {req.target_noise_kind} on the noise alone: the "
+                   f"{req.target_decided_by} target decides the noise's σ")
     return out
+
+
+def _arw(x) -> str:
+    """An angle random walk [rad/sqrt(s)] in deg/√h."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    return f"{math.degrees(x) * 60.0:.4g} deg/√h"
+
+
+def _rate_density(x) -> str:
+    """A rate noise density [rad/s/sqrt(Hz)] in deg/h/√Hz."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    return f"{math.degrees(x) * 3600.0:.4g} deg/h/√Hz"
 
 
 def _rate(x) -> str:
@@ -667,8 +690,9 @@ def _adc_and_gyro(sol, console, ref, ang) -> None:
         return
     fa = _frame_angle(req, ang)
     t = Table(show_header=True, header_style="bold", box=None, pad_edge=False, padding=(0, 1))
+    arw = f"ARW from\n{req.tau_min_s:g} s"
     for h in (f"floor\n{ref}", "per sample\nanalog", "ADC noise\ngiven", "ADC noise\nallowed",
-              "ADC SNR\n≥ dBFS", "ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", "Q", f"ADEV\n{req.allan_tau_s:g} s"):
+              "ADC SNR\n≥ dBFS", "ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", "Q", f"ADEV\n{req.allan_tau_s:g} s", arw):
         _col(t, h)
     for c in feasible:
         t.add_row(f"{c.noise_floor_db:.1f}", format_quantity(c.sample_noise_v, "V"),
@@ -676,14 +700,43 @@ def _adc_and_gyro(sol, console, ref, ang) -> None:
                   format_quantity(c.adc_noise_allowed_v, "V"), _n(c.adc_snr_required_db, ".1f"),
                   _n(c.adc_noise_density_allowed_db, ".1f"), _density(c.achieved_angle_noise_density_rad_per_sqrt_hz),
                   fa(c.achieved_angle_white_noise_rad) if c.achieved_angle_white_noise_rad is not None else "—",
-                  _rate(c.achieved_allan_deviation_rad_per_s))
-    # narrow terminals: the NSD (the SNR per hertz), the angle noise density (Q per root
-    # hertz), the ADC noise given (an input) and the analog noise per sample go first
-    _print_table(t, console, drop=("ADC NSD\n≤ dBFS/Hz", "angle noise\ndensity", "ADC noise\ngiven",
+                  _rate(c.achieved_allan_deviation_rad_per_s), _arw(c.achieved_angle_random_walk_rad_per_sqrt_s))
+    # narrow terminals: the NSD (the SNR per hertz), the ARW (the ADEV at tau_min), the
+    # angle noise density (Q per root hertz), the ADC noise given (an input) and the
+    # analog noise per sample go first
+    _print_table(t, console, drop=("ADC NSD\n≤ dBFS/Hz", arw, "angle noise\ndensity", "ADC noise\ngiven",
                                    "per sample\nanalog"))
     console.print("[dim]ADC noise: per sample at the ADC input, beside the quantisation (SNR and NSD against a "
                   "full-scale sine); allowed, SNR, NSD: sensitivities, each with every other item as given; gyro figures: the achieved worst case as white angle noise at the estimate "
-                  "rate" + (", rotation" if req.target_frame == "rotation" else ", electrical") + "[/]")
+                  "rate" + (", rotation" if req.target_frame == "rotation" else ", electrical")
+                  + f"; ARW: the line N/√τ it stays below for every τ ≥ {req.tau_min_s:g} s (white angle noise "
+                  "falls as 1/τ, an ARW as 1/√τ)[/]")
+
+
+def effects_table(sol, console, ang) -> None:
+    """The systematic terms under a pure noise target: reported, not allocated."""
+    from rich.table import Table
+
+    b = sol.systematics
+    req = sol.requirements
+    kind = req.target_kind.replace("_", " ")
+    console.print(f"[bold]systematic terms[/] not allocated: a static angle error does not enter "
+                  f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} target (it cancels in the rate's differences); "
+                  "each term at one unit:")
+    t = Table(show_header=True, header_style="bold", box=None, pad_edge=False, padding=(0, 1))
+    _col(t, "term", "left")
+    _col(t, "at")
+    _col(t, "angle error\nelectrical")
+    _col(t, "scale factor\nppm, peak")
+    for e in b.effects:
+        t.add_row(e.name, f"{e.magnitude / e.per_unit:g} {e.unit}", ang(e.angle_error_rad)
+                  + (" rms" if e.random else ""), "random" if e.random else f"{e.scale_factor * 1e6:.4g}")
+    _print_table(t, console)
+    console.print("[dim]angle error: the peak over every angle and A_min..A_max; under a constant rate a term "
+                  "e(α) is a scale-factor error de/dα (peak shown) that averages out over a turn; aperture jitter "
+                  "is random and adds to the noise"
+                  + ("; the INL (in LSB) needs the bits: no case is feasible"
+                     if "inl" not in b.not_budgeted and all(e.name != "inl" for e in b.effects) else "") + "[/]")
 
 
 _METHOD_LABEL = {
@@ -780,13 +833,27 @@ def simulate_table(data: dict, console) -> None:
                   "—" if w is None else ("[green]" if w >= 0.95 else "[yellow]") + f"{100 * w:.1f} %[/]")
     # narrow terminals: the RMS over angles (predicted, then simulated), then the worst angle
     _print_table(t, console, drop=(over[1], over[0], "worst\nangle deg"))
-    colour = {"meets": "green", "misses": "red", "inconclusive": "yellow"}[data["verdict"]]
-    tu, tp = _angle_unit(data["target_angle_error_rad"])
-    console.print(
-        f"[{colour}]{data['verdict']}[/] the target {data['target_angle_error_rad'] / tp:.4g} {tu} "
-        f"({data['target_level']}, electrical): simulated worst case "
-        f"{_n(data['achieved_angle_error_rad'], '.4g', tp, scale)} ± {_n(data['achieved_se_rad'], '.2g', tp, scale)} {tu}"
-        + (" (within 2 standard errors: run more --trials)" if data["verdict"] == "inconclusive" else ""))
+    colour = {"meets": "green", "misses": "red", "inconclusive": "yellow"}
+    more = " (within 2 standard errors: run more --trials)"
+    noise = data.get("noise_target")
+    accuracy = data.get("accuracy_verdict", data["verdict"] if noise is None else None)
+    if accuracy is not None:
+        tu, tp = _angle_unit(data["target_angle_error_rad"])
+        console.print(
+            f"[{colour[accuracy]}]{accuracy}[/] the target {data['target_angle_error_rad'] / tp:.4g} {tu} "
+            f"({data['target_level']}, electrical): simulated worst case "
+            f"{_n(data['achieved_angle_error_rad'], '.4g', tp, scale)} ± {_n(data['achieved_se_rad'], '.2g', tp, scale)}"
+            f" {tu}" + (more if accuracy == "inconclusive" else ""))
+    if noise is not None:
+        v, unit = data["noise_verdict"], data["noise_target_unit"]
+        console.print(
+            f"[{colour[v]}]{v}[/] the {noise} target {data['noise_target_value']:.4g} {unit} "
+            f"({data.get('noise_target_frame') or 'electrical'}): simulated worst-case white angle noise "
+            f"{data['achieved_noise_value']:.4g} ± {data['achieved_noise_se_value']:.2g} {unit}"
+            + (" (the injected terms' static error left out: it does not enter a noise target)"
+               if data.get("systematics") else "") + (more if v == "inconclusive" else ""))
+        if accuracy is not None:
+            console.print(f"[{colour[data['verdict']]}]{data['verdict']}[/] both targets")
     if data["clipped_fraction"] > 0:
         console.print(f"[red]clipping[/] in {100 * data['clipped_fraction']:.3g} % of samples")
 
@@ -835,6 +902,16 @@ def _fmt_value(value: float, unit: str) -> str:
     return format_quantity(value, unit)
 
 
+def _said(c, method: str) -> bool:
+    """Whether a passing check's line is printed under the table: the exact statistics'
+    angle error, a noise target's forms, a systematic term reported under a noise target."""
+    from .gyro import TARGET_FIGURES
+
+    return ((c.name == "angle_error" and method != "linear") or c.name in TARGET_FIGURES
+            or (c.name.startswith("term_") and not math.isfinite(c.limit)
+                and "not budgeted in the spec" not in c.message))
+
+
 def check_table(reports, console) -> None:
     """Render design reports on a rich console: one row per check."""
     from rich.table import Table
@@ -854,7 +931,7 @@ def check_table(reports, console) -> None:
                       fmt_db(c.margin_db))
         _print_table(t, console, drop=("margin",))  # narrow terminals: the margin (from value and limit)
         for c in rep.checks:
-            if not c.passed or (c.name == "angle_error" and rep.method != "linear"):
+            if not c.passed or _said(c, rep.method):
                 # wrapped at words on a terminal; one line when piped (the console soft-wraps)
                 console.print(f"  [red]✗[/] {c.name}: {c.message}" if not c.passed else f"  {c.name}: {c.message}")
     failed = sum(not r.passed for r in reports)

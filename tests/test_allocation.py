@@ -39,6 +39,14 @@ def _limits(document):
     return spec, sol, limits_design(document, spec, sol.cases[0], sol.systematics)
 
 
+def _noise_line(spec):
+    """The check that a noise item beyond its limit fails: a noise target's own line, the
+    noise's share of an error budget, or the angle error."""
+    if not spec.target.accuracy:
+        return spec.target.noise_kind
+    return "noise" if spec.systematics is not None else "angle_error"
+
+
 def _failed(design):
     report = gyrocalc.check(design)
     return {c.name for c in report.checks if not c.passed}
@@ -63,7 +71,7 @@ def test_every_item_at_its_limit_passes_and_each_5_percent_beyond_fails(name):
         d["design"]["noise_density"] *= BEYOND
     else:
         d["design"]["noise_floor"] = f"{case.limit_noise_floor_db + DB_BEYOND} dB"
-    noise_check = "noise" if spec.systematics is not None else "angle_error"
+    noise_check = _noise_line(spec)
     assert noise_check in _failed(d)
     # the converter's own noise 5 % beyond its limit (as its SNR)
     step = float(lsb(case.limit_bits, spec.full_scale_v))
@@ -101,7 +109,7 @@ def test_the_sensitivities_together_fail_where_the_requirement_set_passes():
     d = copy.deepcopy(design)
     d["design"]["noise_density"] = case.sensitivity_v_per_sqrt_hz
     d["adc"]["snr"] = f"{case.adc_snr_required_db} dB"
-    assert "angle_error" in _failed(d)
+    assert _noise_line(spec) in _failed(d)
     assert case.limit_sensitivity_v < case.sensitivity_v
     assert case.limit_adc_snr_db > case.adc_snr_required_db
 
