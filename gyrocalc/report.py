@@ -834,26 +834,28 @@ def simulate_table(data: dict, console) -> None:
     # narrow terminals: the RMS over angles (predicted, then simulated), then the worst angle
     _print_table(t, console, drop=(over[1], over[0], "worst\nangle deg"))
     colour = {"meets": "green", "misses": "red", "inconclusive": "yellow"}
+    # "meets the target", "misses the target", "inconclusive against the target"
+    said = {"meets": "meets", "misses": "misses", "inconclusive": "inconclusive against"}
     more = " (within 2 standard errors: run more --trials)"
     noise = data.get("noise_target")
     accuracy = data.get("accuracy_verdict", data["verdict"] if noise is None else None)
     if accuracy is not None:
         tu, tp = _angle_unit(data["target_angle_error_rad"])
         console.print(
-            f"[{colour[accuracy]}]{accuracy}[/] the target {data['target_angle_error_rad'] / tp:.4g} {tu} "
+            f"[{colour[accuracy]}]{said[accuracy]}[/] the target {data['target_angle_error_rad'] / tp:.4g} {tu} "
             f"({data['target_level']}, electrical): simulated worst case "
             f"{_n(data['achieved_angle_error_rad'], '.4g', tp, scale)} ± {_n(data['achieved_se_rad'], '.2g', tp, scale)}"
             f" {tu}" + (more if accuracy == "inconclusive" else ""))
     if noise is not None:
         v, unit = data["noise_verdict"], data["noise_target_unit"]
         console.print(
-            f"[{colour[v]}]{v}[/] the {noise} target {data['noise_target_value']:.4g} {unit} "
+            f"[{colour[v]}]{said[v]}[/] the {noise} target {data['noise_target_value']:.4g} {unit} "
             f"({data.get('noise_target_frame') or 'electrical'}): simulated worst-case white angle noise "
             f"{data['achieved_noise_value']:.4g} ± {data['achieved_noise_se_value']:.2g} {unit}"
             + (" (the injected terms' static error left out: it does not enter a noise target)"
                if data.get("systematics") else "") + (more if v == "inconclusive" else ""))
         if accuracy is not None:
-            console.print(f"[{colour[data['verdict']]}]{data['verdict']}[/] both targets")
+            console.print(f"[{colour[data['verdict']]}]{said[data['verdict']]}[/] both targets")
     if data["clipped_fraction"] > 0:
         console.print(f"[red]clipping[/] in {100 * data['clipped_fraction']:.3g} % of samples")
 

@@ -48,14 +48,14 @@ def command(spec_file, overrides, method, fmt, output, limits_design, fail_if_in
     # the status, known before the output is written (a closed pipe keeps it)
     RESULT[0] = status = (ExitStatus.CHECK_FAILED if fail_if_infeasible and not all(c.feasible for c in sol.cases)
                           else ExitStatus.OK)
+    if limits_design:   # before the output: a reader that closes the pipe early does not stop it
+        RESULT[0] = status = max(status, _write_limits_design(limits_design, document, spec, sol))
     write_result(fmt, output, table=lambda console: solution_table(sol, console), data=data,
                  csv=lambda: (data["cases"], CASE_KEYS))
     warn(sol.warnings)
     from ..sanity import solve_warnings
 
     warn(solve_warnings(sol))
-    if limits_design:
-        return max(status, _write_limits_design(limits_design, document, spec, sol))
     return status
 
 
