@@ -14,14 +14,19 @@ every angle and amplitude (:func:`gyrocalc.quantiser.worst_case`) is the target:
     E(n_L, a_L, N) = sigma*.
 
 Two rules give the direction (n_d, a_d) and N; both then raise n and a by one factor t
-until the target is just met (a bracketed root in t, the slack of the integer N shared
-out in proportion):
+until the target is just met (secant steps in log t from the classical scale, a
+bracketed root where they do not settle; the slack of the integer N shared out in
+proportion):
 
 - **equal margin** (the default): the design as given, (n_0, a_0), at the bits the
   target asks for; every item keeps its proportion and gets the same margin, 20 log10 t;
 - **shares** (``allocation: {front_end, adc_noise}``): n_d^2 lambda_R = f_F B^2 and
   g a_d^2 = f_A B^2 of the noise's budget B = sigma* A_min (at the ADC), N the fewest
   bits that meet the target with those, the quantisation taking the rest.
+
+Where the converter is given by an SNR (a total noise, quantisation included), the
+resolution's limit is then the fewest bits that still meet the target at that SNR (fewer
+bits leave it less noise of its own): one bit fewer cannot have the SNR or misses.
 
 The shares reported are each item's part of the noise's variance at the limits:
 n_L^2 lambda_R / B^2, g a_L^2 / B^2, and for the quantisation what the real quantiser's
@@ -68,8 +73,9 @@ def joint_limits(problem, bits, adc_now, share_front_end=np.nan, share_adc=np.na
     dict of ndarray
         :data:`LIMIT_KEYS`: the common factor t [-], the analog noise limit n_L of
         channel 1's estimate at the ADC [V], the converter noise limit a_L per sample
-        [V rms], the bits N [bit], the worst case at the limits [rad] (the target, less
-        at most 1e-7 relative) and the three shares of the noise's variance [-].
+        [V rms], the bits N [bit], the worst case at the limits [rad] (the target less
+        1e-11 to 9e-11 relative, or up to 1e-7 where the bracketed root ran) and the
+        three shares of the noise's variance [-].
     """
     model, sig = problem.model, problem.sigma_rad
     size = sig.size
@@ -108,6 +114,7 @@ def joint_limits(problem, bits, adc_now, share_front_end=np.nan, share_adc=np.na
     t, g_t = _scale_root(excess, classical_scale)
     n_l, a_l = t * n_d, t * a_d
     e = sig[j] * (1.0 + g_t)
+    n_bits, a_l, e = _fewer_bits_at_snr(problem, j, n_bits, n_l, a_l, e)
     f_n, f_a = n_l * n_l * lam / (b * b), g * a_l * a_l / (b * b)
     # extreme but valid inputs (a 1e300 V full scale) may leave no finite scale: no set there
     good = np.isfinite(t) & np.isfinite(n_l) & np.isfinite(e) & problem.meets(e, j)
@@ -125,9 +132,10 @@ _AIM_TOL = 4e-11
 def _scale_root(excess, classical_scale):
     """The scale t >= 1 where the excess is just below 0, per point, and the excess there.
 
-    From the classical scale (``classical_scale(1)``): one step to the classical scale of
-    the factor found there (the real quantiser's worst case is the classical one times a
-    factor that varies slowly with the noise), then secant steps in log t aimed at an
+    From the classical scale (``classical_scale(1)``; ``classical_scale(f)`` is the scale
+    where f times the classical worst case is the target): one step to the classical
+    scale of the factor found there (the real quantiser's worst case is the classical
+    one times a factor that varies slowly with the noise), then secant steps in log t aimed at an
     excess of :data:`_AIM`, so that the last evaluation is the answer and meets the
     target; a bracketed root where six steps do not settle.
 
@@ -161,6 +169,42 @@ def _scale_root(excess, classical_scale):
         t[k], _ = bracketed_root(lambda kk, x: excess(k[kk], x), np.ones(k.size), _widened(excess, k, t_c))
         g_t[k] = excess(k, t[k])
     return t, g_t
+
+
+def _fewer_bits_at_snr(problem, j, n_bits, n_l, a_l, e):
+    """Where the converter is given by an SNR, the fewest bits its limit allows.
+
+    An SNR is a total noise per sample, quantisation included: at the SNR's limit fewer
+    bits leave the converter less noise of its own, sqrt(T^2 - LSB^2 / 12), and often
+    still meet the target. The resolution's limit is then the fewest bits that do (and
+    that can have that SNR at all); their own noise and worst case replace those found
+    at ``n_bits``.
+
+    Returns
+    -------
+    n_bits, a_l, e : ndarray
+        The bits [bit], the converter's own noise per sample [V rms] and the worst case
+        at the limits [rad].
+    """
+    model = problem.model
+    n_bits, a_l, e = n_bits.copy(), a_l.copy(), e.copy()
+    k = np.flatnonzero(np.isfinite(model.adc_snr[j]))
+    if not k.size:
+        return n_bits, a_l, e
+    total2 = a_l[k] ** 2 + model.lsb(n_bits[k], j[k]) ** 2 / 12.0
+    while k.size:
+        fewer = n_bits[k] - 1.0
+        own2 = total2 - model.lsb(fewer, j[k]) ** 2 / 12.0
+        live = (own2 >= 0.0) & (fewer >= np.floor(model.loss[j[k]]) + 1.0)
+        k, fewer, own2, total2 = k[live], fewer[live], own2[live], total2[live]
+        if not k.size:
+            break
+        own = np.sqrt(own2)
+        e_k = model.error(j[k], n_l[k], fewer, own, adc=False)
+        hit = problem.meets(e_k, j[k])
+        n_bits[k[hit]], a_l[k[hit]], e[k[hit]] = fewer[hit], own[hit], e_k[hit]
+        k, total2 = k[hit], total2[hit]
+    return n_bits, a_l, e
 
 
 def _widened(excess, k, t_c):

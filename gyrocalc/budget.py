@@ -465,7 +465,8 @@ def _limit_columns(point, cl: _Classical, problem, out: dict, shares) -> dict:
     cols = {k: v.reshape(shape) for k, v in lim.items()}
     cols["adc_bits_target"] = target_bits(problem, bits, adc_now, bits_snr).reshape(shape)
     cols["adc_bits_snr"] = bits_snr.reshape(shape)
-    cols["adc_enob"] = np.where(np.isfinite(cv.snr_db), (cv.snr_db - 1.76) / 6.02, np.nan) + 0.0 * cols["limit_scale"]
+    cols["adc_enob"] = np.broadcast_to(np.where(np.isfinite(cv.snr_db) & np.isfinite(bits.reshape(shape)),
+                                                (cv.snr_db - 1.76) / 6.02, np.nan), shape)
     n_l, a_l, n_bits = cols["limit_noise_v"], cols["limit_adc_noise_v"], cols["limit_bits"]
     step = lsb(n_bits, cv.full_scale_v, cv.enob_loss)
     dens_bw = np.where(np.isfinite(sa.density_bandwidth_hz), sa.density_bandwidth_hz, sa.bandwidth_hz)
@@ -831,14 +832,15 @@ def spec_budget(spec, values=None, *, dither_search=True, allocation=False):
         a = spec.allocation
         shares = (np.nan, np.nan) if a is None else (a.front_end, a.adc_noise)
     out = budget(resolve(spec, values), dither_search=dither_search, allocation=shares)
-    linear_rule = np.zeros(np.shape(out["noise_floor_db"]), dtype=bool)
+    # the points' shape: a swept key the noise floor does not vary with (a correlation) shapes the rest
+    shape = np.broadcast_shapes(np.shape(out["noise_floor_db"]), np.shape(out["dithered"]))
+    linear_rule = np.zeros(shape, dtype=bool)
     if spec.systematics is not None:
-        undithered = np.asarray(out["dithered"]) == 0.0
+        undithered = np.broadcast_to(np.asarray(out["dithered"]) == 0.0, shape)
         if undithered.any():
             lin = budget(resolve(spec, values, dithered=False), dither_search=dither_search, allocation=shares)
-            out = {k: np.where(np.broadcast_to(undithered, np.shape(v)), lin[k], v) if np.ndim(v) else v
-                   for k, v in out.items()}
-            linear_rule = np.broadcast_to(undithered, linear_rule.shape)
+            out = {k: np.where(undithered, lin[k], v) if np.ndim(v) else v for k, v in out.items()}
+            linear_rule = undithered
     return out, linear_rule
 
 
@@ -969,7 +971,9 @@ def _allocation(spec, cases: list, linear_rule):
     from .systematics import allocate
 
     idx = next((i for i, c in enumerate(cases) if c.feasible), None)
-    return allocate(spec, adc_bits=None if idx is None else cases[idx].adc_bits,
+    # the terms at the requirement set's resolution (an INL in LSB is one at those bits)
+    bits = None if idx is None else (cases[idx].limit_bits or cases[idx].adc_bits)
+    return allocate(spec, adc_bits=bits,
                     dithered=True if idx is None else not bool(np.ravel(linear_rule)[idx]))
 
 

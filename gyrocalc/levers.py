@@ -350,8 +350,7 @@ def floor_limit_text(req, ref: str) -> str:
     if limit is None or not math.isfinite(limit):
         limit = _log_db(req.allowed_noise_v, req.reference_v)
     if limit is None:
-        return ("none: the allowed noise is below the smallest positive number the floats carry, so no noise "
-                "floor meets the target")
+        return "none: the allowed noise is below 1e-308 V, so no noise floor meets the target"
     text = f"{limit:.1f} {ref}: no ADC meets the target above it"
     if abs(limit) > MAX_LEVEL_DB:
         text += f" (beyond the ±{MAX_LEVEL_DB:g} dB a noise floor is given in)"

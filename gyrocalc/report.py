@@ -357,7 +357,7 @@ def _answer_line(best, req) -> str:
 
 def bits_reason(c) -> str:
     """Why a feasible case has its bits: the target's need or the datasheet SNR's."""
-    if c.adc_bits_snr is None or c.adc_bits_target is None:
+    if c.adc_bits_snr is None or c.adc_bits_target is None or c.adc_enob is None:
         return "what the target needs"
     snr = 6.02 * c.adc_enob + 1.76
     if c.adc_bits > c.adc_bits_target:
@@ -369,26 +369,57 @@ def bits_reason(c) -> str:
 
 def _limit_items(c, req) -> list[str]:
     """The requirement set of a case as phrases: bits, input noise, converter noise."""
-    items = [f"≥ {c.limit_bits} bits", f"input noise ≤ {format_quantity(c.limit_sensitivity_v, 'V')} rms"
-             + (f" = {format_quantity(c.limit_sensitivity_v_per_sqrt_hz, 'V/√Hz')}"
-                if c.limit_sensitivity_v_per_sqrt_hz is not None else "")]
-    if c.limit_adc_noise_v:
-        items.append(_adc_limit(c, req))
-    else:
-        items.append("an ADC without noise of its own")
+    v = _LimitTexts.of(c, req)
+    items = [f"≥ {c.limit_bits} bits", f"input noise ≤ {v.input} rms" + (f" = {v.density}" if v.density else "")]
+    items.append(f"{v.adc_name} {v.adc}{v.adc_unit}" if v.adc else "an ADC without noise of its own")
     margin = 20.0 * math.log10(c.limit_scale)
     items[-1] += (f"; equal margin {margin:+.1f} dB on the noise" if req.allocation_rule == "equal_margin"
                   else "; by the allocation's shares")
     return items
 
 
-def _adc_limit(c, req) -> str:
-    """The converter's limit in the form the spec gives its noise."""
-    if req.adc_noise_key == "noise_density":
-        return f"ADC NSD ≤ {c.limit_adc_noise_density_db:.1f} dBFS/Hz (full-scale sine)"
-    if req.adc_noise_key == "transition_noise":
-        return f"ADC transition noise ≤ {c.limit_adc_noise_lsb:.3g} LSB rms"
-    return f"ADC SNR ≥ {c.limit_adc_snr_db:.1f} dBFS (full-scale sine)"
+@dataclass(frozen=True)
+class _LimitTexts:
+    """A requirement set's limits as printed, each rounded to the side that meets the target
+    (a limit typed in as shown still holds): upper limits down, an SNR up.
+
+    Attributes
+    ----------
+    input, density, floor, own : str
+        Input noise rms and per root hertz ('' without a density), the noise floor [dB], the
+        converter's own noise per sample ('' where it has none).
+    adc_name, adc, adc_unit : str
+        The converter's limit in the form the spec gives its noise: "ADC SNR ≥", "ADC NSD ≤"
+        or "ADC transition noise ≤", its number ('' where none) and unit.
+    """
+
+    input: str
+    density: str
+    floor: str
+    own: str
+    adc_name: str
+    adc: str
+    adc_unit: str
+
+    @classmethod
+    def of(cls, c, req) -> "_LimitTexts":
+        """The texts of case ``c`` (a :class:`gyrocalc.budget.Case` with its set) under ``req``."""
+        from .levers import _db_out, round_out
+
+        def volts(x, unit="V"):
+            return format_quantity(round_out(x, False), unit)
+
+        has = bool(c.limit_adc_noise_v)
+        if req.adc_noise_key == "noise_density":
+            name, unit, adc = "ADC NSD ≤", " dBFS/Hz (full-scale sine)", _db_out(c.limit_adc_noise_density_db, False)
+        elif req.adc_noise_key == "transition_noise":
+            name, unit, adc = "ADC transition noise ≤", " LSB rms", f"{round_out(c.limit_adc_noise_lsb, False, 3):.3g}"
+        else:
+            name, unit, adc = "ADC SNR ≥", " dBFS (full-scale sine)", _db_out(c.limit_adc_snr_db, True)
+        return cls(volts(c.limit_sensitivity_v),
+                   volts(c.limit_sensitivity_v_per_sqrt_hz, "V/√Hz") if c.limit_sensitivity_v_per_sqrt_hz else "",
+                   _db_out(c.limit_noise_floor_db, False), volts(c.limit_adc_noise_v) if has else "",
+                   name, adc if has else "", unit)
 
 
 def allocation_table(sol, console, view) -> None:
@@ -417,17 +448,11 @@ def allocation_table(sol, console, view) -> None:
     for h in heads:
         _col(t, h)
     for c in rows:
-        cells = [f"{c.noise_floor_db:.1f}", str(c.limit_bits), _n(c.limit_noise_floor_db, ".1f"),
-                 format_quantity(c.limit_sensitivity_v, "V")]
+        v = _LimitTexts.of(c, req)
+        cells = [f"{c.noise_floor_db:.1f}", str(c.limit_bits), v.floor, v.input]
         if view.has_density:
-            cells.append(format_quantity(c.limit_sensitivity_v_per_sqrt_hz, "V/√Hz")
-                         if c.limit_sensitivity_v_per_sqrt_hz is not None else "—")
-        adc = bool(c.limit_adc_noise_v)
-        form = {"noise_density": lambda: _n(c.limit_adc_noise_density_db, ".1f"),
-                "transition_noise": lambda: f"{c.limit_adc_noise_lsb:.3g}"}.get(
-                    req.adc_noise_key, lambda: _n(c.limit_adc_snr_db, ".1f"))
-        cells += [format_quantity(c.limit_adc_noise_v, "V") if adc else "0", form() if adc else "—",
-                  _n(20.0 * math.log10(c.limit_scale), "+.1f"),
+            cells.append(v.density or "—")
+        cells += [v.own or "0", v.adc or "—", _n(20.0 * math.log10(c.limit_scale), "+.1f"),
                   f"{100 * c.limit_share_front_end:.1f} %", f"{100 * c.limit_share_adc_noise:.1f} %",
                   f"{100 * max(c.limit_share_quantisation, 0.0):.1f} %"]
         t.add_row(*cells)
@@ -567,9 +592,12 @@ def _print_case_notes(sol, console, view, notes) -> None:
 def _requirement_text(t) -> str:
     if not math.isfinite(t.requirement):
         return "any (no effect)" if t.requirement > 0 else "—"
+    from .levers import round_out
+
+    # rounded down: a requirement typed in as printed still holds
     if t.unit in ("µV", "ns", "ps"):
-        return "≤ " + format_quantity(t.requirement, "V" if t.unit == "µV" else "s")
-    return f"≤ {t.requirement / t.per_unit:.4g} {t.unit}"
+        return "≤ " + format_quantity(round_out(t.requirement, False), "V" if t.unit == "µV" else "s")
+    return f"≤ {round_out(t.requirement / t.per_unit, False):.4g} {t.unit}"
 
 
 def systematics_table(sol, console, ang) -> None:
@@ -592,8 +620,9 @@ def systematics_table(sol, console, ang) -> None:
     _col(t, "bounds", "left", wrap=True)
     if first is not None:
         if first.limit_bits is not None:
-            t.add_row("noise", f"{first.limit_bits} bits, ≤ {format_quantity(first.limit_sensitivity_v, 'V')} rms input"
-                      + (f", ADC SNR ≥ {first.limit_adc_snr_db:.1f} dBFS" if first.limit_adc_noise_v else ""),
+            v = _LimitTexts.of(first, req)
+            t.add_row("noise", f"{first.limit_bits} bits, ≤ {v.input} rms input"
+                      + (f", {v.adc_name} {v.adc}{v.adc_unit.split(' (')[0]}" if v.adc else ""),
                       "", f"{ang(first.limit_sigma_rad)}", "analog + ADC noise + quantisation at their limits, "
                       "1 sigma (the requirement set)")
         else:

@@ -12,6 +12,7 @@ import math
 from .stages.converter import ideal_snr_db
 from .errors import SpecError
 from .spec import MAX_ADC_BITS, SourceMap, Spec, check_dbfs
+from .units import format_quantity
 
 __all__ = ["MIN_TRUSTED_BITS", "solve_warnings", "validate_design", "check_enob_loss", "check_adc_snr", "ideal_snr_db",
            "check_error_inputs"]
@@ -87,6 +88,15 @@ def validate_design(spec: Spec, design, data: dict, where: SourceMap) -> None:
     file, line = where.locate(("adc", "enob_loss"))
     check_enob_loss(spec.adc.enob_loss, design.adc_bits, file=file, line=line)
     check_adc_snr(spec, design.adc_bits, file=file, where=where)
+    smallest = spec.front_end.gain * spec.amplitude.min
+    if spec.full_scale_v < smallest:
+        key = ("design", "full_scale") if design.full_scale is not None else ("adc", "full_scale")
+        file, line = where.locate(key)
+        shown = format_quantity(spec.full_scale_v, "V") if spec.full_scale_v >= 1e-12 else f"{spec.full_scale_v:.4g} V"
+        raise SpecError(f"the full scale ({shown}) is below the smallest signal at "
+                        f"the ADC, front_end.gain x amplitude.min = {format_quantity(smallest, 'V')}: every sample "
+                        "would clip at every amplitude and no angle is measured; raise the full scale",
+                        file=file, line=line, key=".".join(key))
     block = data.get("design") if isinstance(data, dict) else None
     if isinstance(block, dict) and "noise_floor" in block:
         check_dbfs(block["noise_floor"], data.get("noise_reference", "full_scale"), where, ("design", "noise_floor"))

@@ -270,3 +270,70 @@ def test_simulate_at_the_limits_finds_the_target(tmp_path):
     assert worst["predicted_worst_rad"] == pytest.approx(target, rel=1e-6)
     assert abs(data["achieved_angle_error_rad"] - target) <= 3 * data["achieved_se_rad"]
     assert data["verdict"] != "misses"
+
+
+def test_shares_with_an_inl_term_budget_the_terms_at_the_sets_bits():
+    # the INL requirement is in LSB of the requirement set's resolution, not the answer's
+    doc = _document("hrg-error-budget.yaml")
+    doc["allocation"] = {"front_end": 0.4, "adc_noise": 0.4}
+    spec, sol, design = _limits(doc)
+    c = sol.cases[0]
+    assert c.limit_bits < c.adc_bits
+    assert _failed(design) == set()
+
+
+def test_at_an_snr_limit_the_bits_are_the_fewest_that_still_meet():
+    # a 2 MHz, 10 Hz read-out: the SNR's limit (83.7 dB) no longer needs the 16 bits 98 dB
+    # forced; the set's resolution is the fewest that meet at that SNR, and one fewer fails
+    doc = _document("hrg-datasheet.yaml")
+    doc["adc"]["sample_rate"] = "2 MHz"
+    doc["readout"]["bandwidth"] = "10 Hz"
+    spec, sol, design = _limits(doc)
+    c = sol.cases[0]
+    assert c.adc_bits == 16 and c.limit_bits < 16
+    assert _failed(design) == set()
+    d = copy.deepcopy(design)
+    d["design"]["adc_bits"] -= 1
+    with pytest.raises(gyrocalc.errors.SpecError, match="SNR"):   # that SNR at one bit fewer: no such ADC
+        gyrocalc.check(d)
+
+
+@pytest.mark.parametrize("name", ["hrg-datasheet.yaml", "hrg-error-budget.yaml"])
+def test_the_printed_limits_typed_in_as_printed_still_hold(name):
+    # each printed limit is rounded to the side that meets the target
+    r = CliRunner().invoke(main, ["solve", str(CONFIGS / name), "--format", "table"], catch_exceptions=False)
+    line = r.stdout.splitlines()[2]
+    import re
+
+    density = re.search(r"= ([0-9.]+) nV/√Hz", line).group(1)
+    snr = re.search(r"ADC SNR ≥ ([0-9.]+) dBFS", line).group(1)
+    bits = int(re.search(r"≥ (\d+) bits", line).group(1))
+    doc = _document(name)
+    doc["adc"]["snr"] = f"{snr} dB"
+    terms = {}
+    if "systematics" in doc:
+        for row in re.finditer(r"^(gain_mismatch|offset|skew|phase_error|inl|aperture_jitter) +≤ ([0-9.]+) (\S+)",
+                               r.stdout, re.M):
+            terms[row.group(1)] = (float(row.group(2)), row.group(3))
+    design = {"adc_bits": bits, "noise_density": f"{density} nV/sqrt(Hz)"}
+    for t, (v, unit) in terms.items():
+        text = f"{v} {unit}"
+        if t == "offset":
+            design[t] = {"channel_1": text, "channel_2": 0}
+        elif t == "phase_error":
+            design[t] = {"value": text, "quadrature": "1 %"}
+        elif t == "gain_mismatch":
+            design[t] = {"value": text, "calibrated_to": text}
+        else:
+            design[t] = text
+    doc["design"] = design
+    assert _failed(doc) == set()
+
+
+def test_a_design_clipping_at_every_amplitude_is_refused(tmp_path):
+    doc = _document("design-pass.yaml")
+    doc["design"]["full_scale"] = "1e-300 V"
+    p = tmp_path / "d.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    r = CliRunner().invoke(main, ["check", str(p)])
+    assert r.exit_code == 2 and "design.full_scale: the full scale (1e-300 V) is below the smallest signal" in r.stderr

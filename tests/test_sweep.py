@@ -260,3 +260,17 @@ def test_plot_without_matplotlib(tmp_path, monkeypatch):
     assert r.exit_code == 2
     assert r.stderr == 'error: --plot needs matplotlib: pip install "gyrocalc[plot]"\n'
     assert not out.exists()  # before any work
+
+
+def test_a_swept_correlation_with_systematic_terms_and_an_undithered_point():
+    # the linear rule's mask takes the points' shape, not the (scalar) noise floor's: a
+    # crash ("cannot broadcast a non-scalar to a scalar array") before
+    import yaml as _yaml
+
+    import gyrocalc
+
+    doc = _yaml.safe_load((ROOT / "configs" / "hrg-error-budget.yaml").read_text())
+    doc["adc"]["sample_rate"] = "12.001 kHz"
+    doc["sweep"] = {"correlation": [0.1, 0.9]}
+    rows = gyrocalc.sweep(doc)
+    assert np.shape(rows["adc_bits"]) == (2,)

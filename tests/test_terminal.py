@@ -167,7 +167,7 @@ def test_a_non_utf8_stream_gets_ascii(charset, args, status):
 def test_ascii_tables_stay_readable_and_aligned():
     r = CliRunner(charset="ascii").invoke(main, ["solve", DATASHEET], catch_exceptions=False)
     out = r.stdout
-    assert "input noise <= 3.18 uV rms = 224.9 nV/sqrt(Hz)" in out and "ADC SNR >= 92.5 dBFS" in out
+    assert "input noise <= 3.18 uV rms = 224.8 nV/sqrt(Hz)" in out and "ADC SNR >= 92.5 dBFS" in out
     assert "ADC +/-2.5 V" in out and "sigma_alpha* = " in out and "alpha = 135 deg" in out
     # the table was measured in ASCII: its header ends where its rows end
     lines = out.splitlines()

@@ -66,7 +66,8 @@ def _write_limits_design(path, document, spec, sol) -> int:
 
     case = sol.cases[0]
     if case.limit_bits is None:
-        say(f"error: no limits design written to {path}: the spec's point is infeasible")
+        say(f"no limits design written to {path}: the spec's point is infeasible, so there is no requirement set "
+            "(exit 1)")
         return ExitStatus.CHECK_FAILED
     import yaml
 
