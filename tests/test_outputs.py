@@ -237,7 +237,7 @@ def test_sweep_plot_without_o_prints_the_table_not_csv(tmp_path):
     assert r.exit_code == 0, r.output
     lines = r.stdout.splitlines()
     assert lines[0].split() == ["noise_floor_db", "correlation", "adc_bits", "sensitivity_v", "margin_db",
-                                "achieved_angle_error_rad"]
+                                "achieved_angle_error_rad", "limited_by"]
     assert len(lines) == 5 and "," not in r.stdout
     assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
     # asked for, CSV it is

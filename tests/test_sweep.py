@@ -82,7 +82,9 @@ def test_rows_equal_solve_on_the_same_points(tmp_path):
             want = getattr(case, k)
             got = row[k]
             if want is None:
-                assert np.isnan(got), (k, got)
+                assert got in (None, '') if isinstance(got, str) or got is None else np.isnan(got), (k, got)
+            elif isinstance(want, str):                  # limited_by
+                assert got == want, (k, got, want)
             elif isinstance(want, bool):
                 assert bool(got) is want, k
             else:
@@ -107,7 +109,7 @@ def test_csv_rows_equal_solve(tmp_path):
     assert len(lines) == sw.size + 1
     for i in (1, 77, 200, len(lines) - 1):
         cells = dict(zip(header, lines[i].split(",")))
-        row = {k: (float(v) if v not in ("", "true", "false") else v) for k, v in cells.items()}
+        row = {k: (float(v) if v not in ("", "true", "false") and k != "limited_by" else v) for k, v in cells.items()}
         case = solve(_spec_at(path, row, sw)).cases[0]
         for k in CASE_KEYS:
             want = getattr(case, k)
@@ -115,8 +117,8 @@ def test_csv_rows_equal_solve(tmp_path):
                 assert cells[k] == "", (k, cells[k])
             elif isinstance(want, bool):
                 assert cells[k] == ("true" if want else "false")
-            elif k == "adc_bits":
-                assert cells[k] == str(want)
+            elif k == "adc_bits" or isinstance(want, str):      # the bits; limited_by
+                assert cells[k] == str(want), (k, cells[k], want)
             else:
                 assert _agrees(float(cells[k]), want), (k, cells[k], want)
 
