@@ -25,6 +25,7 @@ from click.testing import CliRunner
 from gyrocalc.cli import main
 from gyrocalc.cli.simulate import verdict_status
 from gyrocalc.errors import ExitStatus
+from closed_pipe import into_closed_pipe
 
 ROOT = Path(__file__).resolve().parent.parent
 BASELINE = str(ROOT / "configs" / "hrg-baseline.yaml")
@@ -129,13 +130,7 @@ def test_simulate_writes_its_file_before_the_status(tmp_path):
     (MISSES, 1), (INFEASIBLE + ["--fail-if-infeasible"], 1), (INFEASIBLE, 0),
 ])
 def test_closed_pipe_keeps_the_verdict(args, status):
-    read_end, write_end = os.pipe()
-    os.close(read_end)  # the reader is gone before the first byte: every write is EPIPE
-    try:
-        r = subprocess.run([sys.executable, "-m", "gyrocalc", *args], env=ENV, stdout=write_end,
-                           stderr=subprocess.PIPE, text=True, timeout=120)
-    finally:
-        os.close(write_end)
+    r = into_closed_pipe(args, ENV)
     assert r.returncode == status, r.stderr
     assert "Traceback" not in r.stderr
 

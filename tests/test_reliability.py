@@ -18,6 +18,7 @@ from gyrocalc import limits
 from gyrocalc.cli import main
 from gyrocalc.errors import SpecError
 from gyrocalc.spec import load_document, load_spec
+from closed_pipe import into_closed_pipe
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
@@ -485,13 +486,7 @@ def test_leftover_part_of_a_killed_run_is_removed_and_reported(tmp_path):
     pytest.param(["simulate", BASELINE, "--angles", "8", "--trials", "10"], 0, marks=pytest.mark.slow),
 ])
 def test_closed_pipe_exits_with_the_commands_status(args, status):
-    read_end, write_end = os.pipe()
-    os.close(read_end)  # the reader is gone before the first byte: every write is EPIPE
-    try:
-        r = subprocess.run([sys.executable, "-m", "gyrocalc", *args], env=ENV, stdout=write_end,
-                           stderr=subprocess.PIPE, text=True, timeout=120)
-    finally:
-        os.close(write_end)
+    r = into_closed_pipe(args, ENV)
     assert r.returncode == status, r.stderr
     assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr
 
