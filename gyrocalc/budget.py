@@ -990,7 +990,6 @@ def _chain_figures(spec, req, cases):
     noise's 1-sigma error.
     """
     from .gyro import gyro_figures
-    from .systematics import noise_target
 
     t = spec.timing
     frame = spec.target.angle
@@ -1011,6 +1010,8 @@ def _chain_figures(spec, req, cases):
     noise_el = spec.noise_target_electrical_rad
     decided = spec.target.noise_kind or "angle_error"
     if spec.target.accuracy and noise_el is not None:
+        from .systematics import noise_target   # only here: its terms' models are a heavy import
+
         # the noise target decides where it asks less than the angle_error's share
         decided = spec.target.noise_kind if noise_el < noise_target(spec) else "angle_error"
     tg = figures(spec.target_sigma_rad if noise_el is None else noise_el)
