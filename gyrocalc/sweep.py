@@ -103,6 +103,9 @@ SWEEPABLE: dict[str, tuple[str, str, str]] = {
     "target.angle_white_noise": ("angle", "positive", "target_angle_white_noise_rad"),
     "target.allan_deviation.value": ("rate", "positive", "target_allan_deviation_rad_per_s"),
     "target.allan_deviation.tau": ("time", "positive", "target_allan_deviation_tau_s"),
+    "target.angle_random_walk": ("arw", "positive", "target_angle_random_walk_rad_per_sqrt_s"),
+    "target.rate_noise_density": ("rate_density", "positive", "target_rate_noise_density_rad_per_s_per_sqrt_hz"),
+    "target.tau_min": ("time", "positive", "target_tau_min_s"),
     "systematics.share": ("number", "fraction", "systematics_share"),
 }
 

@@ -276,3 +276,21 @@ def test_a_swept_correlation_with_systematic_terms_and_an_undithered_point():
     doc["sweep"] = {"correlation": [0.1, 0.9]}
     rows = gyrocalc.sweep(doc)
     assert np.shape(rows["adc_bits"]) == (2,)
+
+
+def test_noise_targets_sweep_as_solve_answers_them():
+    # target.angle_random_walk and target.tau_min are sweepable: each row is solve's answer
+    import yaml as _yaml
+
+    import gyrocalc
+
+    doc = _yaml.safe_load((ROOT / "configs" / "hrg-arw.yaml").read_text())
+    doc["sweep"] = {"target.angle_random_walk": ["0.01 deg/sqrt(h)", "0.02 deg/sqrt(h)"], "target.tau_min": ["10 s"]}
+    rows = gyrocalc.sweep(doc)
+    for i, arw in enumerate(["0.01 deg/sqrt(h)", "0.02 deg/sqrt(h)"]):
+        one = dict(doc)
+        one.pop("sweep")
+        one["target"] = {**doc["target"], "angle_random_walk": arw, "tau_min": "10 s"}
+        case = gyrocalc.solve(one).cases[0]
+        assert rows["adc_bits"][i] == case.adc_bits
+        assert rows["sensitivity_v"][i] == pytest.approx(case.sensitivity_v, rel=1e-12)
