@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from .search import MAX_BITS, bracketed_root
+from .search import bracketed_root, climb
 
 __all__ = ["LIMIT_KEYS", "joint_limits", "target_bits", "limits_design", "WRITE_INSIDE"]
 
@@ -192,18 +192,14 @@ def _fewer_bits_at_snr(problem, j, n_bits, n_l, a_l, e):
     if not k.size:
         return n_bits, a_l, e
     total2 = a_l[k] ** 2 + model.lsb(n_bits[k], j[k]) ** 2 / 12.0
-    while k.size:
-        fewer = n_bits[k] - 1.0
-        own2 = total2 - model.lsb(fewer, j[k]) ** 2 / 12.0
-        live = (own2 >= 0.0) & (fewer >= np.floor(model.loss[j[k]]) + 1.0)
-        k, fewer, own2, total2 = k[live], fewer[live], own2[live], total2[live]
-        if not k.size:
-            break
-        own = np.sqrt(own2)
-        e_k = model.error(j[k], n_l[k], fewer, own, adc=False)
-        hit = problem.meets(e_k, j[k])
-        n_bits[k[hit]], a_l[k[hit]], e[k[hit]] = fewer[hit], own[hit], e_k[hit]
-        k, total2 = k[hit], total2[hit]
+
+    def own_at(kk, fewer):
+        own2 = total2[kk] - model.lsb(fewer, j[k[kk]]) ** 2 / 12.0
+        return np.sqrt(np.where(own2 >= 0.0, own2, np.nan))
+
+    fewest, own, e_k = _descend(problem, j[k], n_bits[k], n_l[k], own_at)
+    moved = np.isfinite(e_k)
+    n_bits[k[moved]], a_l[k[moved]], e[k[moved]] = fewest[moved], own[moved], e_k[moved]
     return n_bits, a_l, e
 
 
@@ -221,29 +217,45 @@ def _widened(excess, k, t_c):
 
 def _fewest_bits(problem, i, n, a, q_share):
     """The fewest bits that meet the target with analog noise ``n`` and converter noise ``a``
-    (both fixed) at the points ``i``, climbing from the classical count of the
-    quantisation's share ``q_share`` of the noise's variance (NaN: none up to MAX_BITS). [bit]"""
+    (both fixed) at the points ``i``, climbing (:func:`gyrocalc.search.climb`) from the
+    classical count of the quantisation's share ``q_share`` of the noise's variance (NaN:
+    none up to MAX_BITS). [bit]"""
     model = problem.model
-    b = problem.sigma_rad[i] * model.a_min[i]
-    q_max = np.sqrt(q_share) * b
+    q_max = np.sqrt(q_share) * problem.sigma_rad[i] * model.a_min[i]
     # q(N) = LSB(N) sqrt(g / 12) <= q_max
     step_max = q_max / np.sqrt(model.noise_gain[i] / 12.0)
     start = np.maximum(np.ceil(model.loss[i] + np.log2(2.0 * model.fs[i] / step_max) - 1e-9), 1.0)
-    out = np.full(i.size, np.nan)
-    todo = np.arange(i.size)
-    base = start.copy()
-    while todo.size:
-        cand = base[todo][:, None] + np.arange(4.0)
-        shape = cand.shape
-        e = model.error(i[todo], np.broadcast_to(n[todo][:, None], shape), cand,
-                        np.broadcast_to(a[todo][:, None], shape), adc=False)
-        meets = problem.meets(e, i[todo])
-        hit = meets.any(axis=1)
-        first = np.argmax(meets, axis=1)
-        out[todo[hit]] = cand[hit, first[hit]]
-        base[todo] += 4.0
-        todo = todo[~hit & (base[todo] <= MAX_BITS)]
-    return out
+    bits, _ = climb(problem, i, n, start, dither=a)
+    return bits
+
+
+def _descend(problem, i, bits, noise, own_at):
+    """Fewer bits while they still meet the target, per point: from ``bits``, one at a time,
+    with analog noise ``noise`` and the converter's own noise ``own_at(k, fewer)`` at the
+    fewer bits of the points ``k`` (NaN: no such converter).
+
+    Returns
+    -------
+    bits, own, e : ndarray
+        The fewest bits reached [bit], the own noise there [V rms] and the worst case
+        there [rad] (NaN where no fewer bits met).
+    """
+    model = problem.model
+    bits = np.array(bits, dtype=float)
+    own_out, e_out = np.full(i.size, np.nan), np.full(i.size, np.nan)
+    k = np.arange(i.size)
+    while k.size:
+        fewer = bits[k] - 1.0
+        own = own_at(k, fewer)
+        live = np.isfinite(own) & (fewer >= np.floor(model.loss[i[k]]) + 1.0)
+        k, fewer, own = k[live], fewer[live], own[live]
+        if not k.size:
+            break
+        e = model.error(i[k], noise[k], fewer, own, adc=False)
+        hit = problem.meets(e, i[k])
+        bits[k[hit]], own_out[k[hit]], e_out[k[hit]] = fewer[hit], own[hit], e[hit]
+        k = k[hit]
+    return bits, own_out, e_out
 
 
 def target_bits(problem, bits, adc_now, bits_snr):
@@ -269,19 +281,11 @@ def target_bits(problem, bits, adc_now, bits_snr):
     ndarray
         The target's bits (NaN where ``bits`` is). [bit]
     """
-    model = problem.model
     out = np.array(bits, dtype=float)
     i = np.flatnonzero(np.isfinite(bits) & np.isfinite(bits_snr) & (bits <= bits_snr))
-    while i.size:
-        fewer = out[i] - 1.0
-        live = fewer >= np.floor(model.loss[i]) + 1.0
-        i, fewer = i[live], fewer[live]
-        if not i.size:
-            break
-        e = model.error(i, problem.noise_v[i], fewer, np.nan_to_num(adc_now[i]), adc=False)
-        hit = problem.meets(e, i)
-        out[i[hit]] = fewer[hit]
-        i = i[hit]
+    if i.size:
+        own = np.nan_to_num(adc_now[i])
+        out[i], _, _ = _descend(problem, i, out[i], problem.noise_v[i], lambda k, fewer: own[k])
     return out
 
 

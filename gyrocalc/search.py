@@ -180,12 +180,14 @@ def _exact_points(problem: Problem, out: dict, i, with_dither: bool) -> None:
         dither(problem, i, bits, out)
 
 
-def climb(problem: Problem, i, nn, start):
+def climb(problem: Problem, i, nn, start, dither=None):
     """Smallest bits >= start meeting the target at analog noise nn (points i).
 
     Four candidates at a time are screened with the quick search (a lower bound: a
     candidate it rejects is rejected), then searched fully from the smallest; where the
     quick evaluation is the full one (``model.quick_is_exact``) the screen decides.
+    ``dither`` (per point, V rms per sample) replaces the converter's own noise at each
+    candidate by a fixed one.
 
     Returns
     -------
@@ -194,14 +196,19 @@ def climb(problem: Problem, i, nn, start):
     achieved : ndarray
         The worst-case error at those bits. [rad]
     """
-    err = problem.model.error
+    def err(rows, noise, bits, coarse=False):
+        if dither is None:
+            return problem.model.error(i[rows], noise, bits, coarse=coarse)
+        d = dither[rows] if np.ndim(bits) == 1 else np.broadcast_to(dither[rows][:, None], np.shape(bits))
+        return problem.model.error(i[rows], noise, bits, d, coarse=coarse, adc=False)
+
     bits = np.full(i.size, np.nan)
     achieved = np.full(i.size, np.nan)
     todo = np.arange(i.size)
     base = start.copy()
     while todo.size:
         cand = base[todo][:, None] + np.arange(4.0)
-        screen = err(i[todo], np.broadcast_to(nn[todo][:, None], cand.shape), cand, coarse=True)
+        screen = err(todo, np.broadcast_to(nn[todo][:, None], cand.shape), cand, coarse=True)
         maybe = problem.meets(screen, i[todo])
         open_ = np.ones(todo.size, dtype=bool)
         final = problem.model.quick_is_exact(i[todo])
@@ -217,7 +224,7 @@ def climb(problem: Problem, i, nn, start):
             k = np.flatnonzero(open_ & maybe[:, j])
             if k.size == 0:
                 continue
-            e = err(i[todo[k]], nn[todo[k]], cand[k, j])
+            e = err(todo[k], nn[todo[k]], cand[k, j])
             hit = problem.meets(e, i[todo[k]])
             bits[todo[k[hit]]] = cand[k[hit], j]
             achieved[todo[k[hit]]] = e[hit]
